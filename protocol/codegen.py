@@ -1,0 +1,52 @@
+"""Regenerates the committed codecs from protocol/definition.toml; `--check` fails if any differs."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from protocol import codegen_py
+from protocol.spec import Definition, load
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def targets() -> dict[Path, Callable[[Definition], str]]:
+    """Every generated file and the function that produces its text."""
+    out: dict[Path, Callable[[Definition], str]] = {ROOT / "protocol" / "messages.py": codegen_py.generate}
+    try:  # the C generator lives beside this one once the firmware codec exists
+        codegen_c = importlib.import_module("protocol.codegen_c")
+    except ModuleNotFoundError:
+        return out
+    out.update({ROOT / rel: fn for rel, fn in codegen_c.targets().items()})
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write (or with --check, compare) every generated file."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--check", action="store_true", help="exit 1 if a committed file differs")
+    args = ap.parse_args(argv)
+    defn = load()
+    stale = []
+    for path, fn in targets().items():
+        text = fn(defn)
+        current = path.read_text(encoding="utf-8") if path.exists() else None
+        if current == text:
+            continue
+        if args.check:
+            stale.append(path)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+            print(f"wrote {path.relative_to(ROOT)}")
+    for path in stale:
+        print(f"stale generated file: {path.relative_to(ROOT)} (run `python -m protocol.codegen`)", file=sys.stderr)
+    return 1 if stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
