@@ -1,0 +1,1 @@
+"""finbench analysis: recordings reader, cycles, power, dataset, forward models, inverse search, reports."""

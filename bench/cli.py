@@ -1,0 +1,43 @@
+"""The `finbench` command: a click group whose subcommands load their modules only when run."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+import click
+
+from bench import __version__
+
+#: command name -> ("module:attribute" of its click command, one-line help). Modules load only when their
+#: command runs, so `finbench --help` never imports torch or the recorder.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "decode": ("bench.cli_decode:decode", "Decode a raw serial byte capture to JSON lines."),
+    "sim": ("bench.cli_sim:sim", "Start the simulated bench on a pseudo-terminal and print its port."),
+}
+
+
+class LazyGroup(click.Group):
+    """A click group that imports each subcommand's module the first time it is needed."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        entry = COMMANDS.get(cmd_name)
+        if entry is None:
+            return None
+        module, attr = entry[0].split(":")
+        command: Any = getattr(importlib.import_module(module), attr)
+        return command
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, COMMANDS[name][1]) for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "-V", "--version", prog_name="finbench")
+def main() -> None:
+    """finbench: test-bench toolchain for flapping-fin underwater vehicles."""
