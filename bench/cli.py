@@ -14,6 +14,13 @@ from bench import __version__
 COMMANDS: dict[str, tuple[str, str]] = {
     "decode": ("bench.cli_decode:decode", "Decode a raw serial byte capture to JSON lines."),
     "sim": ("bench.cli_sim:sim", "Start the simulated bench on a pseudo-terminal and print its port."),
+    "campaign": ("bench.cli_campaign:campaign", "Write or check a campaign file (campaign init / check)."),
+    "run": ("bench.cli_run:run", "Run a campaign against a device URL, recording every gait to MCAP."),
+    "resume": ("bench.cli_run:resume", "Continue an interrupted campaign with exactly the gaits not done."),
+    "status": ("bench.cli_status:status", "Summarise a campaign directory's journal."),
+    "view": ("bench.cli_view:view", "Show a recording in Rerun (or save an .rrd)."),
+    "ports": ("bench.cli_ports:ports", "List serial ports, hinting at the likely fin controller."),
+    "calibrate": ("bench.cli_calibrate:calibrate", "Walk through sensor calibration and write a calibration file."),
 }
 
 
