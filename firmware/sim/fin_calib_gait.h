@@ -1,0 +1,30 @@
+/* Runs one commanded gait through fin_gait + fin_pid + the plant and reduces it to cycle averages (calibration). */
+#ifndef FIN_CALIB_GAIT_H
+#define FIN_CALIB_GAIT_H
+
+#include "fin_gait.h"
+#include "fin_pid.h"
+#include "fin_plant.h"
+
+typedef struct {
+    double stroke_amp_true_deg, pitch_amp_true_deg; /* half peak-to-peak over the analysis window */
+    double stroke_amp_pot_deg, pitch_amp_pot_deg;   /* same from the pot ADC, nominal scaling */
+    double thrust_n, lift_n, side_n, power_w;       /* true means over the analysis window */
+    double thrust_std_n, power_std_w;               /* cycle-to-cycle std (sample, over the window's cycles) */
+    double thrust_adc_n, power_adc_w;               /* from the ADC, nominal scaling, load cell tared at rest */
+    double stroke_i_peak_a, pitch_i_peak_a;         /* peak |bridge current| */
+    double stroke_rate_peak, pitch_rate_peak;       /* peak |rate| rad/s */
+    double fom;                                     /* eta = T v / P, v from the pot-measured stroke amplitude */
+} fin_calib_result_t;
+
+typedef struct {
+    uint16_t cycles;       /* steady cycles commanded (paper: 10) */
+    uint16_t first, last;  /* analysis window, 1-based inclusive (paper: middle five = 3..7) */
+    double dt_s;           /* control and plant step (1 ms) */
+    double tare_s;         /* rest period before the gait, used to tare the load cell */
+} fin_calib_opts_t;
+
+fin_status_t fin_calib_run_gait(fin_plant_t *plant, const fin_gait_params_t *g, const fin_calib_opts_t *o,
+                                fin_calib_result_t *res);
+
+#endif /* FIN_CALIB_GAIT_H */
