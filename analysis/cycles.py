@@ -1,0 +1,164 @@
+"""Flap-cycle detection from the measured stroke angle (pitch or firmware cycles as fallbacks), and cycle choice."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+#: below this measured half-range (deg) an angle is too small to time cycles from
+MIN_SWING_DEG = 3.0
+
+
+@dataclass(frozen=True)
+class Cycles:
+    """Start/end times (s) of steady cycles 1..N, keyed by the firmware's cycle numbering.
+
+    `source` says what timed them: "stroke", "pitch" (stroke too small) or "firmware" (both too small).
+    `missing` lists steady cycles no crossing was found for; `disagree` is True when the measurement and the
+    firmware's cycle counter do not agree (count or period off by more than 10 %).
+    """
+
+    starts: np.ndarray
+    ends: np.ndarray
+    numbers: np.ndarray
+    source: str
+    lag_s: float
+    missing: tuple[int, ...]
+    disagree: bool
+
+
+def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth low-pass (sosfiltfilt): no delay, so averages and phases are not biased."""
+    if len(x) < 3 * (order + 1) * 2 or cutoff_hz >= fs / 2:
+        return np.asarray(x, dtype=float)
+    sos = signal.butter(order, cutoff_hz, fs=fs, output="sos")
+    return signal.sosfiltfilt(sos, np.asarray(x, dtype=float))
+
+
+def upward_crossings(t: np.ndarray, x: np.ndarray, hysteresis: float) -> np.ndarray:
+    """Times where x rises through 0, having been below -hysteresis since the last one (linear interpolation)."""
+    out = []
+    armed = False
+    below = x < -hysteresis
+    above = x >= 0
+    idx = np.flatnonzero(below | above)
+    for i in idx:
+        if below[i]:
+            armed = True
+        elif armed and i > 0:
+            j = i - 1
+            x0, x1 = x[j], x[i]
+            frac = 0.0 if x1 == x0 else -x0 / (x1 - x0)
+            out.append(t[j] + frac * (t[i] - t[j]))
+            armed = False
+    return np.asarray(out, dtype=float)
+
+
+def firmware_windows(t: np.ndarray, cycle: np.ndarray, n_cycles: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start/end times of firmware cycles 1..n_cycles from the per-sample cycle counter (NaN if absent)."""
+    starts = np.full(n_cycles, np.nan)
+    ends = np.full(n_cycles, np.nan)
+    for k in range(1, n_cycles + 1):
+        sel = np.flatnonzero(cycle == k)
+        if len(sel):
+            starts[k - 1] = t[sel[0]]
+            nxt = sel[-1] + 1
+            ends[k - 1] = t[nxt] if nxt < len(t) else t[sel[-1]]
+    return starts, ends
+
+
+def _swing(x: np.ndarray) -> float:
+    if len(x) == 0:
+        return 0.0
+    lo, hi = np.percentile(x, [2, 98])
+    return float(hi - lo) / 2.0
+
+
+def detect_cycles(
+    t: np.ndarray,
+    stroke_deg: np.ndarray,
+    pitch_deg: np.ndarray,
+    cycle: np.ndarray,
+    frequency_hz: float,
+    n_cycles: int,
+    fs: float,
+) -> Cycles:
+    """Time steady cycles 1..n_cycles from the measured angles, checked against the firmware cycle counter.
+
+    The measured angle lags the command (servo lag, larger outside the attainable region), so each measured
+    cycle is the span between successive upward zero crossings of the low-passed angle, matched to the firmware
+    cycle whose start it follows by one common lag.
+    """
+    period = 1.0 / frequency_hz
+    fw_start, fw_end = firmware_windows(t, cycle, n_cycles)
+    steady = (cycle >= 1) & (cycle <= n_cycles)
+    source = "firmware"
+    crossings = np.zeros(0)
+    for name, x in (("stroke", stroke_deg), ("pitch", pitch_deg)):
+        xs = lowpass(x, fs, min(4.0 * frequency_hz, fs / 4))
+        centred = xs - np.mean(xs[steady]) if steady.any() else xs
+        swing = _swing(centred[steady]) if steady.any() else 0.0
+        if swing >= MIN_SWING_DEG:
+            crossings = upward_crossings(t, centred, 0.25 * swing)
+            source = name
+            break
+    if source == "firmware" or np.isnan(fw_start[0]):
+        return _from_firmware(fw_start, fw_end, period, source_ok=source == "firmware")
+    return _match(crossings, fw_start, period, source, n_cycles)
+
+
+def _from_firmware(fw_start: np.ndarray, fw_end: np.ndarray, period: float, source_ok: bool) -> Cycles:
+    ok = ~np.isnan(fw_start)
+    numbers = np.arange(1, len(fw_start) + 1)[ok]
+    missing = tuple(int(k) for k in np.arange(1, len(fw_start) + 1)[~ok])
+    return Cycles(fw_start[ok], fw_end[ok], numbers, "firmware", 0.0, missing, disagree=not source_ok)
+
+
+def _match(crossings: np.ndarray, fw_start: np.ndarray, period: float, source: str, n_cycles: int) -> Cycles:
+    t_ref = fw_start[0]
+    # common lag of measured crossings behind the firmware cycle starts, folded into [-P/4, 3P/4)
+    rel = (crossings - t_ref + 0.25 * period) % period - 0.25 * period
+    near = crossings[(crossings >= t_ref - 0.25 * period) & (crossings <= t_ref + (n_cycles + 0.75) * period)]
+    lag = float(np.median(rel[np.isin(crossings, near)])) if len(near) else 0.0
+    starts, numbers, missing = [], [], []
+    for k in range(1, n_cycles + 2):  # k = n_cycles + 1 is the start of ramp-out: the end of the last cycle
+        expected = t_ref + (k - 1) * period + lag
+        d = np.abs(crossings - expected)
+        j = int(np.argmin(d)) if len(d) else -1
+        if j >= 0 and d[j] <= 0.25 * period:
+            starts.append(crossings[j])
+            numbers.append(k)
+        elif k <= n_cycles:
+            missing.append(k)
+    starts_a, numbers_a = np.asarray(starts), np.asarray(numbers)
+    s, e, nums = [], [], []
+    for i in range(len(starts_a) - 1):
+        if numbers_a[i + 1] == numbers_a[i] + 1 and numbers_a[i] <= n_cycles:
+            s.append(starts_a[i])
+            e.append(starts_a[i + 1])
+            nums.append(numbers_a[i])
+    s_a, e_a = np.asarray(s), np.asarray(e)
+    periods_off = len(s_a) and np.any(np.abs((e_a - s_a) - period) > 0.1 * period)
+    found = set(nums)
+    missing = [k for k in range(1, n_cycles + 1) if k not in found]
+    disagree = bool(periods_off) or bool(missing)
+    return Cycles(s_a, e_a, np.asarray(nums, dtype=int), source, lag, tuple(missing), disagree)
+
+
+def parse_keep(spec: str) -> tuple[int, int]:
+    """'4-8' -> (4, 8): the inclusive range of steady cycles to keep."""
+    try:
+        lo_s, hi_s = spec.split("-")
+        lo, hi = int(lo_s), int(hi_s)
+    except ValueError:
+        raise ValueError(f"cycle range {spec!r} must look like 4-8 (first-last, inclusive)") from None
+    if lo < 1 or hi < lo:
+        raise ValueError(f"cycle range {spec!r}: need 1 <= first <= last")
+    return lo, hi
+
+
+def choose(cycles: Cycles, keep: tuple[int, int]) -> np.ndarray:
+    """Boolean mask over cycles.numbers: which detected cycles fall in the kept range."""
+    return (cycles.numbers >= keep[0]) & (cycles.numbers <= keep[1])
