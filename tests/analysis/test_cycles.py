@@ -19,7 +19,9 @@ def _trace(f=1.5, stroke=30.0, pitch=20.0, lag=0.04, n=10, noise=0.07, seed=0, r
     tau = t - t0 - ramp * period  # steady cycle 1 starts at tau = 0
     cycle = np.where(tau < 0, 0, np.minimum(np.floor(tau / period) + 1, n + 1)).astype(int)
     cycle[t < t0] = 0
-    env = np.clip((t - t0) / (ramp * period), 0, 1) * np.clip((t0 + (2 * ramp + n) * period - t) / (ramp * period), 0, 1)
+    rise = np.clip((t - t0) / (ramp * period), 0, 1)
+    fall = np.clip((t0 + (2 * ramp + n) * period - t) / (ramp * period), 0, 1)
+    env = rise * fall
     phase = 2 * np.pi * f * (t - lag - t0 - ramp * period)
     s = env * stroke * np.sin(phase) + rng.normal(0, noise, len(t))
     s = np.round(s / 0.4) * 0.4  # backlash-like steps
