@@ -1,0 +1,363 @@
+"""Campaign planning (pure): a campaign TOML file -> a validated config -> the ordered list of gait steps."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The paper's Table "Gait Combinations": 6 x 6 x 6 x 4 = 864 gaits.
+PAPER_GRID: dict[str, list[float]] = {
+    "stroke_amplitude_deg": [0.0, 15.0, 25.0, 32.5, 40.0, 55.0],
+    "pitch_amplitude_deg": [0.0, 15.0, 25.0, 32.0, 38.0, 55.0],
+    "frequency_hz": [0.75, 1.0, 1.25, 1.5, 1.75, 2.0],
+    "stroke_pitch_offset_deg": [-22.5, 0.0, 22.5, 45.0],
+}
+MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
+ORDERS = ("table", "shuffled", "blocked")
+ATTAINABLE_POLICIES = ("run", "skip", "clip")
+TARE_POLICIES = ("every_gait", "once", "every_n")
+DIRECTIONS = ("forward", "backward")
+STALE_ACTIONS = ("warn", "refuse")
+DEFAULT_CHECKLIST = (
+    "Tank filled to the mark and the water still",
+    "Fin {fin_id} mounted and its screws tight",
+    "Cables to the servos, potentiometers and load cell connected and strain-relieved",
+    "Nothing touching the fin or the load cell",
+)
+
+
+class CampaignError(ValueError):
+    """A campaign file is invalid; the message names the file, the key, the allowed values and the fix."""
+
+
+@dataclass(frozen=True)
+class Gait:
+    """One commanded gait (docs/architecture.md, "Gait identity")."""
+
+    frequency_hz: float
+    stroke_amplitude_deg: float
+    pitch_amplitude_deg: float
+    stroke_pitch_offset_deg: float
+    direction: str = "forward"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-friendly dict of the five fields."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class GaitStep:
+    """A gait in the campaign's planned order: what is commanded, what was asked, and the attainable decision."""
+
+    index: int
+    gait: Gait  #: commanded (after clipping)
+    requested: Gait  #: as the grid listed it
+    attainable: bool  #: whether `requested` lies inside Eq. 1
+    policy: str  #: the campaign's attainable-region policy
+    action: str  #: run | skip | clip: what the policy did with this gait
+
+    @property
+    def gait_id(self) -> str:
+        """`g{index:04d}_f{f:.3f}_s{stroke:g}_p{pitch:g}_o{offset:g}_{fwd|bwd}`."""
+        return gait_id(self.index, self.gait)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything a recording or the journal stores about the step."""
+        return {
+            "index": self.index,
+            "gait_id": self.gait_id,
+            "gait": self.gait.to_dict(),
+            "requested": self.requested.to_dict(),
+            "attainable": self.attainable,
+            "policy": self.policy,
+            "action": self.action,
+        }
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign: every key of docs/campaign.md with its default filled in."""
+
+    campaign_id: str
+    material: str
+    fin_id: str
+    operator: str
+    device: str
+    sample_rate_hz: int = 1000
+    block_samples: int = 20
+    watchdog_ms: int = 1000
+    cycles: int = 10
+    settle_s: float = 0.5
+    rest_s: float = 2.0
+    retries: int = 2
+    max_sample_loss: float = 0.001
+    tare_policy: str = "every_gait"
+    tare_every_n: int = 1
+    tare_samples: int = 500
+    grid: dict[str, list[float]] = field(default_factory=lambda: {k: list(v) for k, v in PAPER_GRID.items()})
+    directions: tuple[str, ...] = ("forward",)
+    order: str = "table"
+    seed: int = 0
+    attainable_policy: str = "run"
+    clip_margin_deg: float = 0.5
+    calibration_file: str = ""
+    calibration_max_age_days: float = 30.0
+    calibration_on_stale: str = "warn"
+    checklist: tuple[str, ...] = DEFAULT_CHECKLIST
+    source_path: str = ""
+    source_text: str = ""
+
+    @property
+    def source_sha256(self) -> str:
+        """Checksum of the campaign file as read (the journal pins it for resume)."""
+        return hashlib.sha256(self.source_text.encode()).hexdigest()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain data (recorded in every MCAP file), without the source text."""
+        d = asdict(self)
+        d.pop("source_text")
+        return d
+
+
+def attainable(gait: Gait) -> bool:
+    """Eq. 1 of the paper: stroke < 97 - 30 f and pitch < 75 - 26 f (amplitude 0, i.e. at rest, counts as inside)."""
+    f = gait.frequency_hz
+    return 0 <= gait.stroke_amplitude_deg < 97 - 30 * f and 0 <= gait.pitch_amplitude_deg < 75 - 26 * f
+
+
+def clip_to_attainable(gait: Gait, margin_deg: float) -> Gait:
+    """The gait with each amplitude cut to `margin_deg` inside its Eq. 1 bound (never below 0)."""
+    f = gait.frequency_hz
+    stroke = min(gait.stroke_amplitude_deg, max(0.0, 97 - 30 * f - margin_deg))
+    pitch = min(gait.pitch_amplitude_deg, max(0.0, 75 - 26 * f - margin_deg))
+    return Gait(f, round(stroke, 3), round(pitch, 3), gait.stroke_pitch_offset_deg, gait.direction)
+
+
+def gait_id(index: int, gait: Gait) -> str:
+    """The file/dataset key of a gait at a position of the planned order."""
+    d = "fwd" if gait.direction == "forward" else "bwd"
+    return (
+        f"g{index:04d}_f{gait.frequency_hz:.3f}_s{gait.stroke_amplitude_deg:g}"
+        f"_p{gait.pitch_amplitude_deg:g}_o{gait.stroke_pitch_offset_deg:g}_{d}"
+    )
+
+
+def plan(campaign: Campaign) -> list[GaitStep]:
+    """The ordered gait steps: the grid in the chosen order, each with its attainable-region decision.
+
+    Table order nests as the paper's table lists its rows: stroke, pitch, frequency, offset (innermost), then
+    direction (a backward twin right after its forward gait). `blocked` runs frequencies in ascending order, table
+    order within each; `shuffled` permutes the table order with numpy's PCG64 seeded by `campaign.seed`.
+    """
+    g = campaign.grid
+    table = [
+        Gait(f, s, p, o, d)
+        for s, p, f, o, d in itertools.product(
+            g["stroke_amplitude_deg"],
+            g["pitch_amplitude_deg"],
+            g["frequency_hz"],
+            g["stroke_pitch_offset_deg"],
+            campaign.directions,
+        )
+    ]
+    if campaign.order == "shuffled":
+        perm = np.random.Generator(np.random.PCG64(campaign.seed)).permutation(len(table))
+        table = [table[i] for i in perm]
+    elif campaign.order == "blocked":
+        table = sorted(table, key=lambda gait: gait.frequency_hz)  # stable: table order within a block
+    steps = []
+    for index, requested in enumerate(table):
+        inside = attainable(requested)
+        commanded, action = requested, "run"
+        if not inside and campaign.attainable_policy == "skip":
+            action = "skip"
+        elif not inside and campaign.attainable_policy == "clip":
+            commanded, action = clip_to_attainable(requested, campaign.clip_margin_deg), "clip"
+        steps.append(GaitStep(index, commanded, requested, inside, campaign.attainable_policy, action))
+    return steps
+
+
+def tare_due(campaign: Campaign, run_position: int) -> bool:
+    """Whether to tare before the gait at `run_position` (0-based count of gaits run in this session)."""
+    if campaign.tare_policy == "every_gait":
+        return True
+    if campaign.tare_policy == "once":
+        return run_position == 0
+    return run_position % campaign.tare_every_n == 0
+
+
+# ------------------------------------------------------------------------------------------------ loading
+
+
+def load(path: str | Path, device_override: str | None = None) -> Campaign:
+    """Read and validate a campaign file; raise CampaignError naming the file and key on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CampaignError(f"{path}: cannot read the campaign file ({exc.strerror}); check the path") from exc
+    return parse(text, str(path), device_override)
+
+
+def parse(text: str, source: str = "<campaign>", device_override: str | None = None) -> Campaign:
+    """Validate campaign TOML text (see docs/campaign.md for every key)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"{source}: not valid TOML ({exc}); fix the syntax at that line") from exc
+    r = _Reader(doc, source)
+    c = r.table("campaign", {"id", "material", "fin_id", "operator", "device"})
+    s = r.table("sampling", {"sample_rate_hz", "block_samples", "watchdog_ms"})
+    gt = r.table("gait", {"cycles", "settle_s", "rest_s", "retries", "max_sample_loss"})
+    t = r.table("tare", {"policy", "every_n", "samples"})
+    gr = r.table("grid", set(PAPER_GRID) | {"directions"})
+    o = r.table("order", {"mode", "seed"})
+    a = r.table("attainable", {"policy", "clip_margin_deg"})
+    cal = r.table("calibration", {"file", "max_age_days", "on_stale"})
+    ck = r.table("checklist", {"items"})
+    r.no_extra_tables({"campaign", "sampling", "gait", "tare", "grid", "order", "attainable", "calibration",
+                       "checklist"})
+
+    material = r.choice(c, "campaign.material", MATERIALS, None)
+    fin_id = r.string(c, "campaign.fin_id", None)
+    device = device_override or r.string(c, "campaign.device", None)
+    grid = {k: r.number_list(gr, f"grid.{k}", PAPER_GRID[k]) for k in PAPER_GRID}
+    _check_grid_ranges(grid, source)
+    directions = tuple(r.string_list(gr, "grid.directions", ["forward"], DIRECTIONS))
+    checklist = tuple(r.string_list(ck, "checklist.items", list(DEFAULT_CHECKLIST), None))
+    return Campaign(
+        campaign_id=r.string(c, "campaign.id", f"{material}-{fin_id}"),
+        material=material,
+        fin_id=fin_id,
+        operator=r.string(c, "campaign.operator", None),
+        device=device,
+        sample_rate_hz=r.integer(s, "sampling.sample_rate_hz", 1000, 10, 2000),
+        block_samples=r.integer(s, "sampling.block_samples", 20, 1, 40),
+        watchdog_ms=r.integer(s, "sampling.watchdog_ms", 1000, 20, 10000),
+        cycles=r.integer(gt, "gait.cycles", 10, 1, 1000),
+        settle_s=r.number(gt, "gait.settle_s", 0.5, 0.0, 60.0),
+        rest_s=r.number(gt, "gait.rest_s", 2.0, 0.0, 600.0),
+        retries=r.integer(gt, "gait.retries", 2, 0, 20),
+        max_sample_loss=r.number(gt, "gait.max_sample_loss", 0.001, 0.0, 1.0),
+        tare_policy=r.choice(t, "tare.policy", TARE_POLICIES, "every_gait"),
+        tare_every_n=r.integer(t, "tare.every_n", 1, 1, 100000),
+        tare_samples=r.integer(t, "tare.samples", 500, 1, 10000),
+        grid=grid,
+        directions=directions,
+        order=r.choice(o, "order.mode", ORDERS, "table"),
+        seed=r.integer(o, "order.seed", 0, 0, 2**63 - 1),
+        attainable_policy=r.choice(a, "attainable.policy", ATTAINABLE_POLICIES, "run"),
+        clip_margin_deg=r.number(a, "attainable.clip_margin_deg", 0.5, 0.0, 30.0),
+        calibration_file=r.string(cal, "calibration.file", ""),
+        calibration_max_age_days=r.number(cal, "calibration.max_age_days", 30.0, 0.0, 36500.0),
+        calibration_on_stale=r.choice(cal, "calibration.on_stale", STALE_ACTIONS, "warn"),
+        checklist=checklist,
+        source_path=source,
+        source_text=text,
+    )
+
+
+_GRID_LIMITS = {  # protocol/definition.toml SET_GAIT limits
+    "frequency_hz": (0.1, 3.0),
+    "stroke_amplitude_deg": (0.0, 60.0),
+    "pitch_amplitude_deg": (0.0, 60.0),
+    "stroke_pitch_offset_deg": (-90.0, 90.0),
+}
+
+
+def _check_grid_ranges(grid: dict[str, list[float]], source: str) -> None:
+    for key, values in grid.items():
+        lo, hi = _GRID_LIMITS[key]
+        bad = [v for v in values if not lo <= v <= hi]
+        if bad:
+            raise CampaignError(f"{source}: key 'grid.{key}' has {bad[0]:g} outside [{lo:g}, {hi:g}] (the device's "
+                                f"SET_GAIT limits); remove or change it")
+        if len(set(values)) != len(values):
+            raise CampaignError(f"{source}: key 'grid.{key}' lists a value twice; list each value once")
+
+
+class _Reader:
+    """Typed access to a parsed TOML document; every failure names the file, the key and what is allowed."""
+
+    def __init__(self, doc: dict[str, Any], source: str) -> None:
+        self.doc, self.source = doc, source
+
+    def fail(self, key: str, problem: str) -> CampaignError:
+        return CampaignError(f"{self.source}: key '{key}' {problem}")
+
+    def table(self, name: str, keys: set[str]) -> dict[str, Any]:
+        value = self.doc.get(name, {})
+        if not isinstance(value, dict):
+            raise self.fail(name, f"must be a table [{name}], got {type(value).__name__}")
+        extra = sorted(set(value) - keys)
+        if extra:
+            raise self.fail(f"{name}.{extra[0]}", f"is not a known key; allowed in [{name}]: {', '.join(sorted(keys))}")
+        return value
+
+    def no_extra_tables(self, names: set[str]) -> None:
+        extra = sorted(set(self.doc) - names)
+        if extra:
+            raise self.fail(extra[0], f"is not a known table or key; allowed tables: {', '.join(sorted(names))}")
+
+    def _get(self, t: dict[str, Any], key: str, default: Any) -> Any:
+        leaf = key.split(".")[-1]
+        if leaf not in t:
+            if default is None:
+                raise self.fail(key, "is required; add it (see `finbench campaign init` for a commented example)")
+            return default
+        return t[leaf]
+
+    def string(self, t: dict[str, Any], key: str, default: str | None) -> str:
+        v = self._get(t, key, default)
+        if not isinstance(v, str):
+            raise self.fail(key, f"must be a string, got {v!r}")
+        if default is None and not v.strip():
+            raise self.fail(key, "must not be empty")
+        return v
+
+    def choice(self, t: dict[str, Any], key: str, allowed: tuple[str, ...], default: str | None) -> str:
+        v = self._get(t, key, default)
+        if v not in allowed:
+            raise self.fail(key, f"= {v!r} is not allowed; allowed values: {', '.join(allowed)}")
+        return v
+
+    def integer(self, t: dict[str, Any], key: str, default: int, lo: int, hi: int) -> int:
+        v = self._get(t, key, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(key, f"must be an integer in [{lo}, {hi}], got {v!r}")
+        if not lo <= v <= hi:
+            raise self.fail(key, f"= {v} is out of range; allowed: an integer in [{lo}, {hi}]")
+        return v
+
+    def number(self, t: dict[str, Any], key: str, default: float, lo: float, hi: float) -> float:
+        v = self._get(t, key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.fail(key, f"must be a number in [{lo:g}, {hi:g}], got {v!r}")
+        if not lo <= v <= hi:
+            raise self.fail(key, f"= {v:g} is out of range; allowed: a number in [{lo:g}, {hi:g}]")
+        return float(v)
+
+    def number_list(self, t: dict[str, Any], key: str, default: list[float]) -> list[float]:
+        v = self._get(t, key, default)
+        if (not isinstance(v, list) or not v
+                or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v)):
+            raise self.fail(key, f"must be a non-empty list of numbers, got {v!r}")
+        return [float(x) for x in v]
+
+    def string_list(self, t: dict[str, Any], key: str, default: list[str], allowed: tuple[str, ...] | None,
+                    ) -> list[str]:
+        v = self._get(t, key, default)
+        if not isinstance(v, list) or not v or any(not isinstance(x, str) for x in v):
+            raise self.fail(key, f"must be a non-empty list of strings, got {v!r}")
+        if allowed is not None:
+            bad = [x for x in v if x not in allowed]
+            if bad or len(set(v)) != len(v):
+                raise self.fail(key, f"= {v!r} is not allowed; allowed values (each at most once): "
+                                     f"{', '.join(allowed)}")
+        return v
