@@ -24,11 +24,11 @@ def test_three_gaits_by_hand():
     freq = np.array([2.0, 0.75, 1.5])
     # relative (v = 1 m/s): 1.2/6 = 0.2, 0.5/2.5 = 0.2, -0.3/3 = -0.1
     assert figure_of_merit(thrust, power) == pytest.approx([0.2, 0.2, -0.1])
-    # tip speed: 1.01229 m/s; 2 pi 0.18125 (60/360) 0.75 = 0.142353; 2 pi 0.18125 (130/360) 1.5 = 0.616846
+    # tip speed: 1.01229 m/s; 2 pi 0.18125 (60/360) 0.75 = 0.142353; 2 pi 0.18125 (130/360) 1.5 = 0.616865
     v = tip_speed(stroke, freq)
-    assert v == pytest.approx([1.012291, 0.142353, 0.616846], abs=1e-6)
-    # eta: 1.2 * 1.012291 / 6 = 0.202458; 0.5 * 0.142353 / 2.5 = 0.028471; -0.3 * 0.616846 / 3 = -0.061685
-    assert figure_of_merit(thrust, power, v) == pytest.approx([0.202458, 0.028471, -0.061685], abs=1e-6)
+    assert v == pytest.approx([1.012291, 0.142353, 0.616865], abs=1e-6)
+    # eta: 1.2 * 1.012291 / 6 = 0.202458; 0.5 * 0.142353 / 2.5 = 0.028471; -0.3 * 0.616865 / 3 = -0.061686
+    assert figure_of_merit(thrust, power, v) == pytest.approx([0.202458, 0.028471, -0.061686], abs=1e-6)
 
 
 def test_efficiency_loss_and_zero_power():
