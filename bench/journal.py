@@ -1,0 +1,166 @@
+"""Campaign journal: append-only, fsynced JSON lines in DIR/journal.jsonl; the reader tolerates a torn last line."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+JOURNAL_NAME = "journal.jsonl"
+FORMAT_VERSION = 1
+STATES = ("pending", "running", "done", "failed", "skipped")
+FINAL_STATES = ("done", "skipped")  #: a resume never re-runs these
+
+
+class JournalError(ValueError):
+    """A journal cannot be read or does not match what is being resumed; the message says which and the fix."""
+
+
+@dataclass
+class GaitEntry:
+    """The latest known state of one gait."""
+
+    index: int
+    gait_id: str
+    state: str = "pending"
+    file: str = ""
+    sha256: str = ""
+    attempts: int = 0
+    reason: str = ""
+    samples: int = 0
+    samples_lost: int = 0
+    time: str = ""
+
+    def to_record(self) -> dict[str, Any]:
+        return {"type": "gait", **self.__dict__}
+
+
+@dataclass
+class JournalState:
+    """Everything the journal says: the campaign header, each gait's latest entry, and the session log."""
+
+    header: dict[str, Any]
+    gaits: dict[str, GaitEntry] = field(default_factory=dict)
+    sessions: list[dict[str, Any]] = field(default_factory=list)
+    torn_lines: int = 0
+
+    def by_state(self) -> dict[str, list[GaitEntry]]:
+        out: dict[str, list[GaitEntry]] = {s: [] for s in STATES}
+        for entry in sorted(self.gaits.values(), key=lambda e: e.index):
+            out[entry.state].append(entry)
+        return out
+
+    def remaining(self) -> list[GaitEntry]:
+        """Gaits a resume must (re-)run, in campaign order: pending, running (interrupted) and failed."""
+        return [e for e in sorted(self.gaits.values(), key=lambda e: e.index) if e.state not in FINAL_STATES]
+
+    @property
+    def complete(self) -> bool:
+        return not self.remaining()
+
+
+class Journal:
+    """Appends records to DIR/journal.jsonl, one JSON object per line, fsynced before `append` returns."""
+
+    def __init__(self, directory: str | Path) -> None:
+        self.path = Path(directory) / JOURNAL_NAME
+        self._fh: Any = None
+
+    @classmethod
+    def create(cls, directory: str | Path, header: dict[str, Any], entries: Iterable[GaitEntry]) -> Journal:
+        """Start a new journal: the campaign header and every gait's initial entry. Refuses to replace one."""
+        journal = cls(directory)
+        if journal.path.exists():
+            raise JournalError(f"{journal.path} exists: this directory holds a campaign; use `finbench resume "
+                               f"{journal.path.parent}` or choose a new --out directory")
+        journal.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = journal.path.with_name(f".{JOURNAL_NAME}.tmp")
+        lines = [{"type": "campaign", "format_version": FORMAT_VERSION, **header}]
+        lines += [e.to_record() for e in entries]
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.writelines(json.dumps(r, sort_keys=True) + "\n" for r in lines)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, journal.path)  # the journal appears complete or not at all
+        _fsync_dir(journal.path.parent)
+        return journal
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Write one record durably."""
+        if self._fh is None:
+            _drop_torn_tail(self.path)
+            self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - kept open for the session
+        self._fh.write(json.dumps(record, sort_keys=True) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def update(self, entry: GaitEntry) -> None:
+        """Record a gait's new state."""
+        self.append(entry.to_record())
+
+    def session(self, event: str, **fields: Any) -> None:
+        """Record a session event (start, resume, stopped, fault, interrupted, finished)."""
+        self.append({"type": "session", "event": event, **fields})
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def read(directory: str | Path) -> JournalState:
+    """Read DIR/journal.jsonl; a torn (partially written) last line is ignored and counted."""
+    path = Path(directory) / JOURNAL_NAME
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise JournalError(f"{path}: no journal; is {directory} a campaign directory made by `finbench run`?") from None
+    lines = raw.split(b"\n")
+    state: JournalState | None = None
+    torn = 0
+    for number, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except ValueError:
+            if number >= len(lines) - 1 and not raw.endswith(b"\n"):
+                torn += 1  # the process died while writing the last line
+                continue
+            raise JournalError(f"{path}:{number}: corrupt journal line (not JSON); restore the file from a backup "
+                               "or move the damaged line out") from None
+        kind = record.get("type")
+        if kind == "campaign":
+            state = JournalState(header=record)
+        elif state is None:
+            raise JournalError(f"{path}:{number}: journal does not start with its campaign header")
+        elif kind == "gait":
+            fields = {k: v for k, v in record.items() if k != "type"}
+            state.gaits[record["gait_id"]] = GaitEntry(**fields)
+        elif kind == "session":
+            state.sessions.append(record)
+    if state is None:
+        raise JournalError(f"{path}: empty journal; remove it and start the campaign again")
+    state.torn_lines = torn
+    return state
+
+
+def _drop_torn_tail(path: Path) -> None:
+    """Cut a partial last line left by a killed writer, so the next record starts on its own line."""
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if data and not data.endswith(b"\n"):
+            fh.truncate(data.rfind(b"\n") + 1)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def _fsync_dir(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
