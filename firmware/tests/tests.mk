@@ -21,18 +21,27 @@ TEST_SIM_OBJ := $(call test_obj,$(SIM_SRC))
 # Keep the objects (make would delete them as intermediates of the pattern rules below).
 .SECONDARY: $(TEST_CORE_OBJ) $(TEST_SIM_OBJ)
 
+# Core (+ generated JSON helper) and sim objects go into archives, so a test links only the modules it uses.
+$(TEST_BUILD)/libcore.a: $(TEST_CORE_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && $(AR) rcs $@ $^
+
+$(TEST_BUILD)/libsim.a: $(TEST_SIM_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@ && $(AR) rcs $@ $^
+
 $(TEST_BUILD)/obj/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(TEST_CFLAGS) $(call test_obj_inc,$<) -MMD -MP -c $< -o $@
 
 # The shortest stem wins, so test_sim_* takes this rule and every other test the next one.
-$(TEST_BUILD)/test_sim_%: tests/test_sim_%.c $(TEST_CORE_OBJ) $(TEST_SIM_OBJ)
+$(TEST_BUILD)/test_sim_%: tests/test_sim_%.c $(TEST_BUILD)/libsim.a $(TEST_BUILD)/libcore.a
 	@mkdir -p $(dir $@)
-	$(CC) $(TEST_CFLAGS) $(TEST_INC) -MMD -MP $^ $(TEST_LIBS) -o $@
+	$(CC) $(TEST_CFLAGS) $(TEST_INC) -MMD -MP $(filter %.c %.a,$^) $(TEST_LIBS) -o $@
 
-$(TEST_BUILD)/test_%: tests/test_%.c $(TEST_CORE_OBJ)
+$(TEST_BUILD)/test_%: tests/test_%.c $(TEST_BUILD)/libcore.a
 	@mkdir -p $(dir $@)
-	$(CC) $(TEST_CFLAGS) $(TEST_INC) -MMD -MP $^ $(TEST_LIBS) -o $@
+	$(CC) $(TEST_CFLAGS) $(TEST_INC) -MMD -MP $(filter %.c %.a,$^) $(TEST_LIBS) -o $@
 
 -include $(wildcard $(TEST_BUILD)/*.d $(TEST_BUILD)/obj/*/*.d $(TEST_BUILD)/obj/*/*/*.d)
 
