@@ -23,7 +23,7 @@ static double nominal(uint16_t c, double zero, double per)
 
 static fin_status_t make_pid(fin_pid_t *pid, double kp, double ki, double kd, double kff, double dt, double vmax)
 {
-    fin_pid_config_t c = {(float)kp, (float)ki, (float)kd, (float)kff, (float)dt, 0.002f, (float)vmax, (float)vmax};
+    fin_pid_config_t c = {(float)kp, (float)ki, (float)kd, (float)kff, (float)dt, 0.01f, (float)vmax, (float)vmax};
     return fin_pid_init(pid, &c);
 }
 
@@ -127,10 +127,10 @@ fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_gait_params_t *gp, co
     uint64_t dt_us = (uint64_t)llround(o->dt_s * 1e6);
     uint16_t adc[FIN_ADC_CHANNELS];
     fin_gait_setpoint_t sp;
+    fin_plant_read_adc(pl, adc);
     for (uint64_t t = 0;; t += dt_us) {
         fin_gait_eval(&g, t, &sp);
         if (sp.done) break;
-        fin_plant_read_adc(pl, adc);
         double ms = nominal(adc[FIN_ADC_STROKE_POT], s->pot_zero_counts, s->pot_deg_per_count) * D2R;
         double mp = nominal(adc[FIN_ADC_PITCH_POT], s->pot_zero_counts, s->pot_deg_per_count) * D2R;
         float vs = 0.0f, vp = 0.0f;
@@ -139,10 +139,9 @@ fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_gait_params_t *gp, co
         fin_plant_set_drive(pl, vs, vp);
         st = fin_plant_step(pl, o->dt_s);
         if (st != FIN_OK) return st;
-        if (sp.phase == FIN_GAIT_STEADY && sp.cycle >= o->first && sp.cycle <= o->last) {
-            fin_plant_read_adc(pl, adc);
+        fin_plant_read_adc(pl, adc); /* sampled at the end of the step; the next control step uses it too */
+        if (sp.phase == FIN_GAIT_STEADY && sp.cycle >= o->first && sp.cycle <= o->last)
             accumulate(&a, pl, adc, sp.cycle, res);
-        }
     }
     reduce(&a, o, (double)gp->frequency_hz, res);
     return FIN_OK;

@@ -37,6 +37,8 @@ fin_status_t fin_hydro_init(fin_hydro_t *h, const fin_material_params_t *mp)
     h->hinge_k = mp->youngs_modulus_pa * mp->hinge_g_m3 * h->dr / h->chord;
     h->hinge_c = 2.0 * mp->hinge_damping_ratio * sqrt(h->hinge_k * h->hinge_i);
     h->hinge_limit = mp->hinge_limit_deg * DEG;
+    for (int k = 0; k <= FIN_HYDRO_TAB + 1; k++)
+        fin_hydro_coeffs((double)k * (HYD_PI / 2.0) / FIN_HYDRO_TAB, &h->cl_tab[k], &h->cd_tab[k]);
     for (int i = 0; i < n; i++) {
         h->r[i] = mp->r_root_m + ((double)i + 0.5) * h->dr;
         h->j_stroke_extra += (h->m_plate + 0.5 * h->m_added) * h->r[i] * h->r[i];
@@ -57,17 +59,31 @@ typedef struct {
     double fx, fy, m_spar; /* force components and moment about the spar */
 } strip_force_t;
 
-static strip_force_t strip_force(const fin_hydro_t *h, double r, double u, double psi, double psi_rate, double beta)
+typedef struct {
+    double s, c, alpha; /* sin, cos of the plate angle, geometric angle of attack */
+} plate_angle_t;
+
+static plate_angle_t plate_angle(double psi)
+{
+    plate_angle_t a = {sin(psi), cos(psi), 0.0};
+    a.alpha = atan2(fabs(a.s), fabs(a.c));
+    return a;
+}
+
+static strip_force_t strip_force(const fin_hydro_t *h, double u, plate_angle_t pa, double psi_rate, double beta)
 {
     const fin_material_params_t *mp = h->mp;
     strip_force_t f = {0.0, 0.0, 0.0};
-    double s = sin(psi), c = cos(psi);
+    double s = pa.s, c = pa.c, alpha = pa.alpha;
     double speed = fabs(u);
     if (speed < 1e-9) return f;
-    double alpha = atan2(fabs(s), fabs(c));
     double alpha_rate = sgn(s * c) * psi_rate;
-    double cl, cd;
-    fin_hydro_coeffs(alpha, &cl, &cd);
+    double x = alpha * (FIN_HYDRO_TAB / (HYD_PI / 2.0));
+    int k = (int)x;
+    if (k > FIN_HYDRO_TAB) k = FIN_HYDRO_TAB;
+    double w = x - (double)k;
+    double cl = h->cl_tab[k] + w * (h->cl_tab[k + 1] - h->cl_tab[k]);
+    double cd = h->cd_tab[k] + w * (h->cd_tab[k + 1] - h->cd_tab[k]);
     if (h->flexible) cl *= 1.0 + mp->camber_gain * camber(mp, beta);
     double q = 0.5 * h->rho * u * u * h->chord * h->dr * h->k3d;
     int spar_leads = u * c > 0.0;
@@ -86,7 +102,6 @@ static strip_force_t strip_force(const fin_hydro_t *h, double r, double u, doubl
     double x_cp = (spar_leads ? cp : 1.0 - cp) * h->chord;
     double fn = f.fx * c + f.fy * s;
     f.m_spar = x_cp * fn;
-    (void)r;
     return f;
 }
 
@@ -105,31 +120,52 @@ static void hinge_step(fin_hydro_t *h, int i, double moment, double theta_acc, d
     h->beta[i] = b + dt * w;
 }
 
+static void finish(const fin_hydro_in_t *in, fin_hydro_out_t *out);
+
+/* Rigid plate: every strip has the same angle, forces scale with r^2 (translational) and r (rotational). */
+static fin_status_t rigid_step(const fin_hydro_t *h, const fin_hydro_in_t *in, fin_hydro_out_t *out)
+{
+    plate_angle_t pa = plate_angle(in->theta);
+    for (int i = 0; i < h->n; i++) {
+        double r = h->r[i];
+        strip_force_t f = strip_force(h, r * in->phi_rate, pa, in->theta_rate, 0.0);
+        out->fx += f.fx * in->force_scale;
+        out->fy += f.fy * in->force_scale;
+        out->tau_stroke += r * f.fy * in->force_scale;
+        out->tau_pitch += f.m_spar * in->force_scale;
+    }
+    finish(in, out);
+    return FIN_OK;
+}
+
 fin_status_t fin_hydro_step(fin_hydro_t *h, const fin_hydro_in_t *in, double dt, fin_hydro_out_t *out)
 {
     if (h == 0 || in == 0 || out == 0 || !(dt > 0.0)) return FIN_ERR_ARG;
     *out = (fin_hydro_out_t){0};
+    if (!h->flexible) return rigid_step(h, in, out);
     for (int i = 0; i < h->n; i++) {
         double r = h->r[i], u = r * in->phi_rate;
-        double beta = h->flexible ? h->beta[i] : 0.0, beta_rate = h->flexible ? h->beta_rate[i] : 0.0;
+        double beta = h->beta[i], beta_rate = h->beta_rate[i];
         double psi = in->theta + beta;
-        strip_force_t f = strip_force(h, r, u, psi, in->theta_rate + beta_rate, beta);
+        plate_angle_t pa = plate_angle(psi);
+        strip_force_t f = strip_force(h, u, pa, in->theta_rate + beta_rate, beta);
         f.fx *= in->force_scale;
         f.fy *= in->force_scale;
         f.m_spar *= in->force_scale;
         out->fx += f.fx;
         out->fy += f.fy;
         out->tau_stroke += r * f.fy;
-        if (h->flexible) {
-            double m_acc = -(h->m_plate + h->m_added) * 0.5 * h->chord * r * in->phi_acc * sin(psi);
-            double m_hinge = h->hinge_k * beta + h->hinge_c * beta_rate;
-            out->tau_pitch += m_hinge;
-            hinge_step(h, i, f.m_spar + m_acc, in->theta_acc, dt);
-        } else {
-            out->tau_pitch += f.m_spar;
-        }
+        double m_acc = -(h->m_plate + h->m_added) * 0.5 * h->chord * r * in->phi_acc * pa.s;
+        out->tau_pitch += h->hinge_k * beta + h->hinge_c * beta_rate;
+        hinge_step(h, i, f.m_spar + m_acc, in->theta_acc, dt);
     }
+    finish(in, out);
+    return FIN_OK;
+}
+
+static void finish(const fin_hydro_in_t *in, fin_hydro_out_t *out)
+{
+    out->fx = -out->fx; /* thrust axis x points against the plate normal at zero pitch (README: axes) */
     out->lift = out->fy * cos(in->phi);
     out->side = -out->fy * sin(in->phi);
-    return FIN_OK;
 }

@@ -5,6 +5,7 @@
 #include "fin_params.h"
 
 #define FIN_HYDRO_MAX_STRIPS 16
+#define FIN_HYDRO_TAB 900 /* coefficient table steps over 0..90 deg */
 
 typedef struct {
     int n;                              /* strips */
@@ -18,6 +19,7 @@ typedef struct {
     double beta_rate[FIN_HYDRO_MAX_STRIPS];
     double j_stroke_extra, j_pitch_extra; /* plate + implicit added inertia seen by the servos */
     const fin_material_params_t *mp;
+    double cl_tab[FIN_HYDRO_TAB + 2], cd_tab[FIN_HYDRO_TAB + 2]; /* coefficients over alpha 0..90 deg */
 } fin_hydro_t;
 
 typedef struct {

@@ -7,7 +7,7 @@
 
 #define PL_PI 3.14159265358979323846
 #define RAD2DEG (180.0 / PL_PI)
-#define MAX_SUBSTEP_S 0.0005
+#define MAX_SUBSTEP_S 0.001
 #define JITTER_TAU_S 0.05
 
 static void stem_of(const char *path, char *name, size_t n)

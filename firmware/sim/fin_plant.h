@@ -55,7 +55,7 @@ fin_status_t fin_plant_init(fin_plant_t *p, const fin_material_t *m, uint64_t se
 fin_status_t fin_plant_seed_noise(fin_plant_t *p, uint64_t stream);
 /* Commanded motor voltages, clipped to the supply. */
 fin_status_t fin_plant_set_drive(fin_plant_t *p, float v_stroke, float v_pitch);
-/* Advances the physics by dt_s (sub-steps of at most 0.5 ms inside). */
+/* Advances the physics by dt_s (sub-steps of at most 1 ms inside). */
 fin_status_t fin_plant_step(fin_plant_t *p, double dt_s);
 fin_status_t fin_plant_read_adc(fin_plant_t *p, uint16_t out[FIN_ADC_CHANNELS]);
 fin_status_t fin_plant_truth(const fin_plant_t *p, fin_plant_truth_t *t);
