@@ -45,6 +45,8 @@ def flags_for(
     raw_counts: np.ndarray,
     cycles_used: int,
     cycles_wanted: int,
+    cycles_detected: int,
+    cycles_requested: int,
     commanded: tuple[float, float],
     measured: tuple[float, float],
     thrust_mean: float,
@@ -59,7 +61,7 @@ def flags_for(
         out.append("sample_gap")
     if saturated(raw_counts, th.saturation_fraction):
         out.append("saturated")
-    if cycles_used < cycles_wanted:
+    if cycles_used < cycles_wanted or cycles_detected < cycles_requested:
         out.append("short_cycles")
     if any(c >= th.amplitude_min_deg and m < th.amplitude_ratio * c for c, m in zip(commanded, measured, strict=True)):
         out.append("amplitude_short")

@@ -1,0 +1,158 @@
+"""One gait recording -> its dataset rows: per-gait values, per-cycle values, phase-resampled histories, flags."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
+from analysis.cycles import choose, detect_cycles
+from analysis.gait_space import attainable
+from analysis.quality import FLAG_NAMES, Thresholds, flags_for
+from analysis.recordings import Recording
+from analysis.units import to_signals
+
+GAIT_KEYS = ("frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg")
+_STD_NAMES = {"thrust_n": "thrust_std_n", "lift_n": "lift_std_n", "side_n": "side_std_n", "power_w": "power_std_w"}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What extraction keeps and how it measures (recorded in the dataset's meta.json)."""
+
+    keep: tuple[int, int] | None = None  # inclusive steady-cycle range; None = the middle `keep_count`
+    keep_count: int = 5
+    bins: int = 100
+    thresholds: Thresholds = Thresholds()
+
+    def kept(self, n_cycles: int) -> tuple[int, int]:
+        """The inclusive range of steady cycles used for a gait of n_cycles (10 -> 4..8)."""
+        if self.keep is not None:
+            return self.keep
+        k = min(self.keep_count, n_cycles)
+        first = (n_cycles - k + 1) // 2 + 1
+        return first, first + k - 1
+
+
+@dataclass
+class GaitRows:
+    """Everything one gait contributes to the dataset."""
+
+    gait: dict[str, Any]
+    cycles: list[dict[str, Any]]
+    histories: dict[str, np.ndarray]
+
+
+def _direction(gait: dict[str, Any]) -> int:
+    d = gait.get("direction", 0)
+    if isinstance(d, str):
+        return 1 if d.lower().startswith("b") else 0
+    return int(d)
+
+
+def _identity(rec: Recording) -> dict[str, Any]:
+    g = rec.gait
+    meta = rec.metadata
+    row = {
+        "campaign_id": meta.get("campaign_id", ""),
+        "material": meta.get("material", ""),
+        "fin_id": meta.get("fin_id", ""),
+        "gait_id": g.get("gait_id") or meta.get("gait_id") or rec.path.stem,
+        **{k: float(g.get(k, np.nan)) for k in GAIT_KEYS},
+        "direction": _direction(g),
+        "cycles_requested": int(g.get("cycles", 0)),
+    }
+    row["attainable"] = bool(attainable(row["frequency_hz"], row["stroke_amplitude_deg"], row["pitch_amplitude_deg"]))
+    return row
+
+
+def extract_gait(rec: Recording, settings: Settings = Settings()) -> GaitRows:
+    """Detect cycles, keep the chosen ones, and compute every value, spread, history and flag of one gait."""
+    ident = _identity(rec)
+    sig = to_signals(rec)
+    n = ident["cycles_requested"]
+    f = ident["frequency_hz"]
+    cyc = detect_cycles(sig.t, sig.stroke_deg, sig.pitch_deg, sig.cycle, f, n, sig.fs)
+    keep = settings.kept(n)
+    used = choose(cyc, keep)
+    cycle_rows = []
+    for number, start, end, u in zip(cyc.numbers, cyc.starts, cyc.ends, used, strict=True):
+        vals = cycle_values(sig, float(start), float(end), f)
+        cycle_rows.append({"gait_id": ident["gait_id"], "cycle": int(number), "used": bool(u),
+                           "start_s": float(start), "end_s": float(end), **vals})
+    used_rows = [r for r in cycle_rows if r["used"]]
+    row = dict(ident)
+    row.update(_means(used_rows))
+    row["cycles_used"] = len(used_rows)
+    row["cycle_source"] = cyc.source
+    row.update(_truth(rec, [r["cycle"] for r in used_rows]))
+    histories = _histories(sig, used_rows, settings.bins, ident["gait_id"])
+    wanted = keep[1] - keep[0] + 1
+    raw_counts = np.stack([rec.raw[k] for k in ("stroke_pot", "pitch_pot", "load_x", "load_y", "load_z",
+                                                 "stroke_current", "pitch_current", "supply")], axis=1)
+    flags = flags_for(
+        samples_lost=rec.samples_lost,
+        link_errors=sum(int(rec.link.get(k, 0)) for k in ("crc", "length", "framing", "sequence_gap")),
+        raw_counts=raw_counts,
+        cycles_used=len(used_rows),
+        cycles_wanted=wanted,
+        cycles_detected=len(cyc.numbers),
+        cycles_requested=n,
+        commanded=(ident["stroke_amplitude_deg"], ident["pitch_amplitude_deg"]),
+        measured=(row["measured_stroke_amplitude_deg"], row["measured_pitch_amplitude_deg"]),
+        thrust_mean=row["thrust_n"],
+        thrust_std=row["thrust_std_n"],
+        cycles_disagree=cyc.disagree,
+        cycle_source=cyc.source,
+        th=settings.thresholds,
+    )
+    row["flags"] = ",".join(flags)
+    row.update({f"flag_{name}": name in flags for name in FLAG_NAMES})
+    return GaitRows(row, cycle_rows, histories)
+
+
+def _means(rows: list[dict[str, Any]]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for name in VALUE_NAMES:
+        vals = np.array([r[name] for r in rows], float)
+        out[name] = float(vals.mean()) if len(vals) else float("nan")
+        if name in _STD_NAMES:
+            out[_STD_NAMES[name]] = float(vals.std(ddof=1)) if len(vals) > 1 else float("nan")
+    for src, dst in (("stroke_amplitude_deg", "measured_stroke_amplitude_deg"),
+                     ("pitch_amplitude_deg", "measured_pitch_amplitude_deg"),
+                     ("phase_offset_deg", "measured_phase_offset_deg")):
+        vals = np.array([r[src] for r in rows], float)
+        out[dst] = float(np.nanmean(vals)) if len(vals) and np.isfinite(vals).any() else float("nan")
+    return out
+
+
+def _truth(rec: Recording, used: list[int]) -> dict[str, float]:
+    if not rec.truth:
+        return {}
+    by_cycle = {int(t["cycle"]): t for t in rec.truth}
+    picked = [by_cycle[c] for c in used if c in by_cycle]
+    if not picked:
+        return {"truth_thrust_n": float("nan"), "truth_power_w": float("nan")}
+    return {"truth_thrust_n": float(np.mean([t["thrust_n"] for t in picked])),
+            "truth_power_w": float(np.mean([t["power_w"] for t in picked]))}
+
+
+def _histories(sig: Any, used_rows: list[dict[str, Any]], bins: int, gait_id: str) -> dict[str, np.ndarray]:
+    per = [resample_cycle(sig, r["start_s"], r["end_s"], bins) for r in used_rows]
+    names = ("stroke_deg", "pitch_deg", "thrust_n", "power_w")
+    if not per:
+        return {"gait_id": np.array([], object), "cycle": np.array([], int), "bin": np.array([], int),
+                "phase": np.array([]), **{k: np.array([]) for k in names}}
+    cycles = [r["cycle"] for r in used_rows] + [-1]
+    stacks = {k: np.stack([p[k] for p in per]) for k in names}
+    blocks = {k: np.concatenate([stacks[k], stacks[k].mean(axis=0, keepdims=True)]) for k in names}
+    n_rows = len(cycles) * bins
+    return {
+        "gait_id": np.full(n_rows, gait_id, dtype=object),
+        "cycle": np.repeat(np.array(cycles, int), bins),
+        "bin": np.tile(np.arange(bins), len(cycles)),
+        "phase": np.tile(per[0]["phase"], len(cycles)),
+        **{k: blocks[k].reshape(-1) for k in names},
+    }
