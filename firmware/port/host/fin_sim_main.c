@@ -1,0 +1,223 @@
+/* fin-sim: the real firmware core against the simulated plant, serving the protocol on a pseudo-terminal. */
+#define _DEFAULT_SOURCE
+#include <dirent.h>
+#include <errno.h>
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "fin_device.h"
+#include "fin_plant.h"
+#include "host_link.h"
+#include "host_pace.h"
+#include "host_truth.h"
+
+#ifndef FIN_SIM_MATERIALS_DIR
+#define FIN_SIM_MATERIALS_DIR "sim/materials"
+#endif
+#ifndef FIN_BUILD_ID
+#define FIN_BUILD_ID "fin-sim-dev"
+#endif
+
+typedef struct {
+    const char *material;
+    const char *materials_dir;
+    uint64_t seed;
+    double speed;                /* 0 = as fast as possible */
+    int grace_ms;                /* wall-clock wait for a heartbeat at a horizon point */
+    int window_blocks;           /* SAMPLES blocks the simulation may run ahead of the host's heartbeats */
+} sim_opts_t;
+
+typedef struct {
+    uint64_t t_us;
+    fin_plant_t plant;
+    host_link_t link;
+} sim_t;
+
+static sim_t g_sim; /* large (plant + buffers): static storage, reached only through the port's ctx */
+
+static uint64_t port_now(void *ctx) { return ((sim_t *)ctx)->t_us; }
+static fin_status_t port_drive(void *ctx, float vs, float vp) { return fin_plant_set_drive(&((sim_t *)ctx)->plant, vs, vp); }
+static fin_status_t port_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS]) { return fin_plant_read_adc(&((sim_t *)ctx)->plant, out); }
+static size_t port_read(void *ctx, uint8_t *b, size_t n) { return host_link_read(&((sim_t *)ctx)->link, b, n); }
+static size_t port_write(void *ctx, const uint8_t *b, size_t n) { return host_link_write(&((sim_t *)ctx)->link, b, n); }
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: fin-sim --material NAME [--seed S] [--speed X|max] [--materials-dir DIR] [--grace-ms MS]"
+               " [--window-blocks N]\n");
+}
+
+/* Lists NAME for each NAME.toml in dir into buf (comma separated); returns whether `want` is among them. */
+static int list_materials(const char *dir, const char *want, char *buf, size_t cap)
+{
+    DIR *d = opendir(dir);
+    int found = 0;
+    buf[0] = '\0';
+    if (d == NULL) return 0;
+    struct dirent *e;
+    while ((e = readdir(d)) != NULL) {
+        size_t n = strlen(e->d_name);
+        if (n <= 5 || strcmp(e->d_name + n - 5, ".toml") != 0) continue;
+        if (want != NULL && strlen(want) == n - 5 && strncmp(want, e->d_name, n - 5) == 0) found = 1;
+        size_t used = strlen(buf);
+        snprintf(buf + used, cap - used, "%s%.*s", used ? ", " : "", (int)(n - 5), e->d_name);
+    }
+    closedir(d);
+    return found;
+}
+
+static int parse_args(int argc, char **argv, sim_opts_t *o)
+{
+    static const struct option opts[] = {
+        {"material", required_argument, 0, 'm'}, {"seed", required_argument, 0, 's'},
+        {"speed", required_argument, 0, 'x'},    {"materials-dir", required_argument, 0, 'd'},
+        {"grace-ms", required_argument, 0, 'g'}, {"window-blocks", required_argument, 0, 'w'},
+        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
+    *o = (sim_opts_t){NULL, FIN_SIM_MATERIALS_DIR, 1, 0.0, 2000, 3};
+    int c;
+    char *end = NULL;
+    while ((c = getopt_long(argc, argv, "m:s:x:d:g:w:h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'm': o->material = optarg; break;
+        case 's': o->seed = strtoull(optarg, &end, 0); if (*end) goto bad; break;
+        case 'x':
+            if (strcmp(optarg, "max") == 0) o->speed = 0.0;
+            else if ((o->speed = strtod(optarg, &end)) <= 0.0 || *end) goto bad;
+            break;
+        case 'd': o->materials_dir = optarg; break;
+        case 'g': o->grace_ms = (int)strtol(optarg, &end, 10); if (*end || o->grace_ms < 1) goto bad; break;
+        case 'w': o->window_blocks = (int)strtol(optarg, &end, 10); if (*end || o->window_blocks < 1) goto bad; break;
+        case 'h': usage(stdout); exit(0);
+        default: usage(stderr); return 2;
+        }
+    }
+    if (o->material == NULL) {
+        fprintf(stderr, "fin-sim: --material is required\n");
+        return 2;
+    }
+    return 0;
+bad:
+    fprintf(stderr, "fin-sim: bad option value %s\n", argv[optind - 1]);
+    return 2;
+}
+
+static fin_status_t device_config(const fin_material_t *m, fin_device_config_t *cfg)
+{
+    fin_device_config_default(cfg);
+    const fin_material_params_t *p = &m->m;
+    const fin_sensor_params_t *s = &m->s;
+    float v = (float)p->supply_v;
+    fin_pid_config_t ps = {(float)p->stroke_kp, (float)p->stroke_ki, (float)p->stroke_kd, (float)p->stroke_kff,
+                           0.001f, 0.002f, v, v};
+    fin_pid_config_t pp = {(float)p->pitch_kp, (float)p->pitch_ki, (float)p->pitch_kd, (float)p->pitch_kff,
+                           0.001f, 0.002f, v, v};
+    cfg->pid_stroke = ps;
+    cfg->pid_pitch = pp;
+    fin_scale_t pot = {(float)s->pot_zero_counts, (float)s->pot_deg_per_count};
+    fin_scale_t cur = {(float)s->current_zero_counts, (float)s->current_a_per_count};
+    cfg->calib.stroke_pot_deg = cfg->calib.pitch_pot_deg = pot;
+    cfg->calib.stroke_current_a = cfg->calib.pitch_current_a = cur;
+    snprintf(cfg->build_id, sizeof cfg->build_id, "%s", FIN_BUILD_ID);
+    snprintf(cfg->device_id, sizeof cfg->device_id, "sim-%.12s", m->name);
+    return FIN_OK;
+}
+
+/* Waits (up to grace_ms; -1 forever) until the input holds a complete frame of `type` (0: any) and releases
+   the input up to it. */
+static int wait_release(host_link_t *l, uint8_t type, int grace_ms)
+{
+    struct timespec t0;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (;;) {
+        if (host_link_release_next(l, type)) return 1;
+        int left = -1;
+        if (grace_ms >= 0) {
+            struct timespec t;
+            clock_gettime(CLOCK_MONOTONIC, &t);
+            long ms = (t.tv_sec - t0.tv_sec) * 1000 + (t.tv_nsec - t0.tv_nsec) / 1000000;
+            if (ms >= grace_ms) return 0;
+            left = grace_ms - (int)ms;
+        }
+        if (host_link_pull(l, left) < 0) return 0;
+    }
+}
+
+int main(int argc, char **argv)
+{
+    sim_opts_t o;
+    int rc = parse_args(argc, argv, &o);
+    if (rc) return rc;
+    char names[512], path[1024];
+    if (!list_materials(o.materials_dir, o.material, names, sizeof names)) {
+        fprintf(stderr, "fin-sim: unknown material '%s' (valid: %s; from %s)\n", o.material,
+                names[0] ? names : "none found", o.materials_dir);
+        return 2;
+    }
+    snprintf(path, sizeof path, "%s/%s.toml", o.materials_dir, o.material);
+    static fin_material_t mat;
+    if (fin_plant_load_material(path, &mat) != FIN_OK || fin_plant_init(&g_sim.plant, &mat, o.seed) != FIN_OK) {
+        fprintf(stderr, "fin-sim: could not load material %s\n", path);
+        return 2;
+    }
+    if (host_link_open(&g_sim.link, o.grace_ms) != 0) {
+        fprintf(stderr, "fin-sim: openpty failed: %s\n", strerror(errno));
+        return 1;
+    }
+    static fin_device_t dev;
+    fin_device_config_t cfg;
+    device_config(&mat, &cfg);
+    fin_port_t port = {&g_sim, port_now, port_drive, port_adc, port_read, port_write};
+    if (fin_device_init(&dev, &cfg, &port) != FIN_OK) {
+        fprintf(stderr, "fin-sim: device init failed\n");
+        return 1;
+    }
+    printf("PORT %s\n", g_sim.link.slave_path);
+    fflush(stdout);
+
+    host_pace_t pace;
+    host_pace_init(&pace, o.speed);
+    host_truth_t truth = {0};
+    bool lockstep = true, had_session = false;
+    int credit = 0;
+    fin_device_info_t info;
+    fin_device_get_info(&dev, &info);
+    uint32_t blocks_seen = info.blocks_sent, hb_seen = info.heartbeats;
+    while (!g_sim.link.closed) {
+        fin_device_poll(&dev);
+        fin_device_get_info(&dev, &info);
+        if (g_sim.t_us % dev.control_period_us == 0) host_truth_step(&truth, &dev, &info, &g_sim.plant);
+        if (!info.session) {
+            wait_release(&g_sim.link, 0, -1); /* before a session: time stands still until the host speaks */
+        } else {
+            if (!had_session) credit = o.window_blocks;
+            credit -= (int)(info.blocks_sent - blocks_seen);
+            if (!lockstep && info.heartbeats != hb_seen) { /* the host is back: lockstep again */
+                lockstep = true;
+                credit = o.window_blocks;
+            }
+            if (g_sim.link.write_stalled) lockstep = false;
+            while (lockstep && credit <= 0) {
+                if (wait_release(&g_sim.link, FIN_MSG_HEARTBEAT, o.grace_ms)) credit++;
+                else lockstep = false;
+            }
+            if (!lockstep) {
+                host_link_pull(&g_sim.link, 0);
+                host_link_release_all(&g_sim.link);
+            }
+            g_sim.link.blocking_writes = lockstep;
+            g_sim.link.write_stalled = false;
+        }
+        had_session = info.session;
+        blocks_seen = info.blocks_sent;
+        hb_seen = info.heartbeats;
+        uint64_t t_next = info.next_due_us > g_sim.t_us ? info.next_due_us : g_sim.t_us + 1;
+        fin_plant_step(&g_sim.plant, (double)(t_next - g_sim.t_us) * 1e-6);
+        g_sim.t_us = t_next;
+        host_pace_wait(&pace, g_sim.t_us, lockstep);
+    }
+    host_link_close(&g_sim.link);
+    return 0;
+}

@@ -1,0 +1,44 @@
+/* Host port serial link: a pseudo-terminal master with an input buffer released to the core in lockstep. */
+#ifndef HOST_LINK_H
+#define HOST_LINK_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "fin_frame.h"
+
+#define HOST_LINK_IN_SIZE 65536u
+
+typedef struct {
+    int master;                  /* pty master fd (non-blocking) */
+    int slave;                   /* our slave fd, held until the host first writes (avoids EIO before it opens) */
+    char slave_path[128];
+    uint8_t in[HOST_LINK_IN_SIZE];
+    size_t in_len;               /* bytes read from the host */
+    size_t consumed;             /* bytes the core has read */
+    size_t released;             /* bytes the core may read (lockstep releases up to a heartbeat) */
+    size_t scanned;              /* bytes run through the scanner */
+    fin_frame_decoder_t scanner; /* finds frame ends (heartbeats) in the input without applying anything */
+    bool blocking_writes;        /* lockstep: wait (up to grace_ms) for the host to take output */
+    int grace_ms;
+    bool write_stalled;          /* a write gave up after grace_ms */
+    bool closed;                 /* the host closed its end */
+} host_link_t;
+
+/* openpty, raw mode on both ends, non-blocking master. */
+int host_link_open(host_link_t *l, int grace_ms);
+void host_link_close(host_link_t *l);
+/* Reads what the host sent so far (waiting up to timeout_ms, 0 = no wait, -1 = forever). Returns bytes read,
+   0 on timeout, -1 when the host closed. */
+int host_link_pull(host_link_t *l, int timeout_ms);
+/* Scans unscanned input for the end of the next frame (of `type`, or any type if type == 0) and releases input up
+   to it. Returns true when one was found. */
+bool host_link_release_next(host_link_t *l, uint8_t type);
+/* Releases all input read so far (free running), keeping the scanner in step. */
+void host_link_release_all(host_link_t *l);
+/* fin_port_t serial callbacks (ctx is the host_link_t). */
+size_t host_link_read(void *ctx, uint8_t *buf, size_t cap);
+size_t host_link_write(void *ctx, const uint8_t *buf, size_t len);
+
+#endif /* HOST_LINK_H */
