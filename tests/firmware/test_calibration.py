@@ -84,8 +84,9 @@ def _write_summary(data: dict[str, list[Row]]) -> None:
         bw = [r for r in rows if r["direction"] == "backward"]
         pos = [_fom(r) for r in fw if float(r["thrust_mean_n"]) > 0]
         s55 = [float(r["stroke_amp_true_deg"]) for r in fw if r["stroke_cmd_deg"] == 55 and r["frequency_hz"] == 2]
+        thrust = [float(r["thrust_mean_n"]) for r in fw]
         lines.append(
-            f"| {m} | {max(float(r['thrust_mean_n']) for r in fw):.3f} | {min(float(r['thrust_mean_n']) for r in fw):.3f}"
+            f"| {m} | {max(thrust):.3f} | {min(thrust):.3f}"
             f" | {max(float(r['power_mean_w']) for r in fw):.2f} | {_mean([float(r['power_mean_w']) for r in fw]):.2f}"
             f" | {max(_fom(r) for r in fw):.3f} | {_mean(pos):.3f}"
             f" | {min(float(r['thrust_mean_n']) for r in bw):.3f} .. {max(float(r['thrust_mean_n']) for r in bw):.3f}"
