@@ -74,7 +74,8 @@ def _message_decl(m: Message) -> list[str]:
         lines.append(f"    fin_{r.name}_t {r.name}s[{m.max_count}]; /* {m.count_field} of them are used */")
     lines.append(f"}} {_msg_type(m)};")
     up = m.name
-    lines.append(f"#define FIN_MSG_{up}_SIZE {m.fixed_size}u /* payload bytes{' before the repeated items' if m.repeated else ''} */")
+    where = " before the repeated items" if m.repeated else ""
+    lines.append(f"#define FIN_MSG_{up}_SIZE {m.fixed_size}u /* payload bytes{where} */")
     if m.repeated:
         lines.append(f"#define FIN_MSG_{up}_MAX_COUNT {m.max_count}u")
         lines.append(f"#define FIN_MSG_{up}_MAX_SIZE {m.max_size}u")
@@ -82,7 +83,8 @@ def _message_decl(m: Message) -> list[str]:
 
 
 def _limits_decl(defn: Definition) -> list[str]:
-    lines = ["/* Field limits from the definition's min/max: the device refuses values outside them (NACK OUT_OF_RANGE). */"]
+    lines = ["/* Field limits from the definition's min/max: the device refuses values outside them"
+             " (NACK OUT_OF_RANGE). */"]
     for m in defn.messages.values():
         for f in m.fields:
             for bound, v in (("MIN", f.min), ("MAX", f.max)):
@@ -130,7 +132,8 @@ def generate_header(defn: Definition) -> str:
     lines += _limits_decl(defn)
     lines += [
         "/* Payload bytes of *msg (little-endian, explicit packing) into payload[0..cap); *len gets their number.",
-        "   FIN_ERR_ARG NULL pointer, a string longer than its field or a count above its max; FIN_ERR_TYPE unknown type;",
+        "   FIN_ERR_ARG NULL pointer, a string longer than its field or a count above its max;"
+        " FIN_ERR_TYPE unknown type;",
         "   FIN_ERR_NOSPACE cap too small. */",
         "fin_status_t fin_msg_encode(const fin_msg_t *msg, uint8_t *payload, size_t cap, size_t *len);",
         "",
@@ -439,7 +442,8 @@ _JSON_HELPERS = """\
 static fin_status_t json_int(const cJSON *o, const char *key, double lo, double hi, double *v)
 {
     const cJSON *it = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!cJSON_IsNumber(it) || it->valuedouble < lo || it->valuedouble >= hi || it->valuedouble != floor(it->valuedouble)) {
+    if (!cJSON_IsNumber(it) || it->valuedouble < lo || it->valuedouble >= hi ||
+        it->valuedouble != floor(it->valuedouble)) {
         return FIN_ERR_ARG;
     }
     *v = it->valuedouble;
@@ -600,7 +604,8 @@ def generate_json_source(defn: Definition) -> str:
         lines += _json_fns(m)
     lines += ["int fin_msg_type_from_name(const char *name)", "{"]
     for m in msgs:
-        lines += [f'    if (name != NULL && strcmp(name, "{m.name}") == 0) {{', f"        return FIN_MSG_{m.name};", "    }"]
+        lines += [f'    if (name != NULL && strcmp(name, "{m.name}") == 0) {{',
+                  f"        return FIN_MSG_{m.name};", "    }"]
     lines += ["    return -1;", "}", ""]
     lines += [
         "fin_status_t fin_msg_from_json(uint8_t type, const cJSON *fields, fin_msg_t *out)",
@@ -613,7 +618,8 @@ def generate_json_source(defn: Definition) -> str:
         "    switch (type) {",
     ]
     for m in msgs:
-        lines += [f"    case FIN_MSG_{m.name}:", f"        return from_json_{m.name.lower()}(fields, &out->as.{m.name.lower()});"]
+        n = m.name.lower()
+        lines += [f"    case FIN_MSG_{m.name}:", f"        return from_json_{n}(fields, &out->as.{n});"]
     lines += ["    default:", "        return FIN_ERR_TYPE;", "    }", "}", ""]
     lines += ["cJSON *fin_msg_to_json(const fin_msg_t *msg)", "{", "    if (msg == NULL) {", "        return NULL;",
               "    }", "    switch (msg->type) {"]
@@ -658,24 +664,29 @@ def generate_messages_md(defn: Definition) -> str:
     ]
     for m in defn.messages.values():
         arrow = "host → device" if m.direction == "host" else "device → host"
-        size = str(m.fixed_size) if not m.repeated else f"{m.fixed_size} + {m.repeated.size} × {m.count_field} (max {m.max_size})"
+        size = str(m.fixed_size)
+        if m.repeated:
+            size = f"{m.fixed_size} + {m.repeated.size} × {m.count_field} (max {m.max_size})"
         lines.append(f"| `{m.id:#04x}` | [{m.name}](#{m.name.lower()}) | {arrow} | {size} |")
     lines.append("")
     lines.append("## Messages")
     lines.append("")
     for m in defn.messages.values():
-        lines += [f"### {m.name}", "", f"id `{m.id:#04x}`, {m.direction} → {'device' if m.direction == 'host' else 'host'}. {m.doc}", ""]
+        to = "device" if m.direction == "host" else "host"
+        lines += [f"### {m.name}", "", f"id `{m.id:#04x}`, {m.direction} → {to}. {m.doc}", ""]
         if m.fields:
             lines += [head, sep] + _md_field_rows(m.fields)
         else:
             lines.append("No fields: the payload is empty.")
         if m.repeated:
-            lines += ["", f"Followed by `{m.count_field}` (at most {m.max_count}) [`{m.repeated.name}`](#struct-{m.repeated.name}) "
+            r = m.repeated.name
+            lines += ["", f"Followed by `{m.count_field}` (at most {m.max_count}) [`{r}`](#struct-{r}) "
                       f"items of {m.repeated.size} bytes each, starting at offset {m.fixed_size}."]
         lines.append("")
     lines += ["## Structs", ""]
     for s in defn.structs.values():
-        lines += [f"### struct {s.name}", "", f"{s.doc} {s.size} bytes.", "", head, sep] + _md_field_rows(s.fields) + [""]
+        lines += [f"### struct {s.name}", "", f"{s.doc} {s.size} bytes.", "", head, sep]
+        lines += _md_field_rows(s.fields) + [""]
     lines += ["## Enumerations", ""]
     for e in defn.enums.values():
         kind = "bitmask" if e.bitmask else "values"

@@ -8,7 +8,8 @@
 static fin_status_t json_int(const cJSON *o, const char *key, double lo, double hi, double *v)
 {
     const cJSON *it = cJSON_GetObjectItemCaseSensitive(o, key);
-    if (!cJSON_IsNumber(it) || it->valuedouble < lo || it->valuedouble >= hi || it->valuedouble != floor(it->valuedouble)) {
+    if (!cJSON_IsNumber(it) || it->valuedouble < lo || it->valuedouble >= hi ||
+        it->valuedouble != floor(it->valuedouble)) {
         return FIN_ERR_ARG;
     }
     *v = it->valuedouble;
