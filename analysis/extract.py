@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ class Settings:
     keep: tuple[int, int] | None = None  # inclusive steady-cycle range; None = the middle `keep_count`
     keep_count: int = 5
     bins: int = 100
-    thresholds: Thresholds = Thresholds()
+    thresholds: Thresholds = field(default_factory=Thresholds)
 
     def kept(self, n_cycles: int) -> tuple[int, int]:
         """The inclusive range of steady cycles used for a gait of n_cycles (10 -> 4..8)."""
@@ -68,8 +68,9 @@ def _identity(rec: Recording) -> dict[str, Any]:
     return row
 
 
-def extract_gait(rec: Recording, settings: Settings = Settings()) -> GaitRows:
+def extract_gait(rec: Recording, settings: Settings | None = None) -> GaitRows:
     """Detect cycles, keep the chosen ones, and compute every value, spread, history and flag of one gait."""
+    settings = settings or Settings()
     ident = _identity(rec)
     sig = to_signals(rec)
     n = ident["cycles_requested"]

@@ -53,9 +53,10 @@ def flags_for(
     thrust_std: float,
     cycles_disagree: bool,
     cycle_source: str,
-    th: Thresholds = Thresholds(),
+    th: Thresholds | None = None,
 ) -> list[str]:
     """The names of every flag that applies, in FLAG_NAMES order."""
+    th = th or Thresholds()
     out = []
     if samples_lost > 0 or link_errors > 0:
         out.append("sample_gap")

@@ -20,6 +20,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "status": ("bench.cli_status:status", "Summarise a campaign directory's journal."),
     "view": ("bench.cli_view:view", "Show a recording in Rerun (or save an .rrd)."),
     "ports": ("bench.cli_ports:ports", "List serial ports, hinting at the likely fin controller."),
+    "extract": ("analysis.cli_extract:extract", "Extract gait recordings into a Parquet dataset."),
+    "dataset": ("analysis.cli_extract:dataset", "Inspect a dataset (dataset show)."),
     "calibrate": ("bench.cli_calibrate:calibrate", "Walk through sensor calibration and write a calibration file."),
 }
 

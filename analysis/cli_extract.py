@@ -1,0 +1,77 @@
+"""`finbench extract` (recordings -> dataset) and `finbench dataset show` (a dataset's summary table)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+from tqdm import tqdm
+
+from analysis.cycles import parse_keep
+from analysis.dataset import DatasetError, extract_all, find_recordings, summary, write_dataset
+from analysis.extract import Settings
+from bench import __version__
+
+
+def _keep(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[int, int] | None:
+    if value is None:
+        return None
+    try:
+        return parse_keep(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+@click.command()
+@click.argument("directories", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="new dataset directory")
+@click.option("--cycles", "keep", callback=_keep, help="steady cycles to keep, e.g. 4-8 (default: middle five)")
+@click.option("--bins", default=100, show_default=True, help="phase bins per cycle for time histories")
+@click.option("--workers", type=int, default=None, help="processes (default: one per core)")
+@click.option("--recover", is_flag=True, help="read truncated recordings as far as they go (diagnosis only)")
+@click.option("--strict", is_flag=True, help="exit non-zero if any recording was skipped")
+def extract(directories: tuple[Path, ...], out: Path, keep: tuple[int, int] | None, bins: int,
+            workers: int | None, recover: bool, strict: bool) -> None:
+    """Extract every gait recording in DIRECTORIES (campaign dirs or .mcap files) into a dataset at OUT."""
+    try:
+        if out.exists() and any(out.iterdir()):
+            raise DatasetError(f"{out}: already exists and is not empty; choose a new -o directory or remove it")
+        paths = find_recordings(directories)
+        if not paths:
+            raise DatasetError(f"no recordings (*.mcap) in {', '.join(map(str, directories))}")
+        settings = Settings(keep=keep, bins=bins)
+        t0 = time.perf_counter()
+        with tqdm(total=len(paths), unit="gait", desc="extract", dynamic_ncols=True) as bar:
+            rows, report = extract_all(paths, settings, workers, recover, bar.update)
+        elapsed = time.perf_counter() - t0
+        used = [p for p in paths if str(p) not in {s for s, _ in report.skipped}]
+        write_dataset(out, rows, used, settings, __version__)
+    except DatasetError as exc:
+        raise click.ClickException(str(exc)) from None
+    rate = report.samples / elapsed if elapsed > 0 else 0.0
+    click.echo(f"{report.gaits} gaits, {report.samples} samples in {elapsed:.1f} s ({rate:,.0f} samples/s) -> {out}")
+    for path, why in report.skipped:
+        click.echo(f"skipped {why}" if path in why else f"skipped {path}: {why}", err=True)
+    if report.flags:
+        click.echo("flags: " + ", ".join(f"{k} {v}" for k, v in report.flags.most_common()))
+    else:
+        click.echo("flags: none")
+    if strict and report.skipped:
+        raise click.ClickException(f"{len(report.skipped)} recording(s) skipped (--strict)")
+
+
+@click.group()
+def dataset() -> None:
+    """Inspect a dataset made by `finbench extract`."""
+
+
+@dataset.command("show")
+@click.argument("directory", type=click.Path(path_type=Path))
+def show(directory: Path) -> None:
+    """Print a summary per material: gait counts, flagged gaits, thrust and power ranges."""
+    try:
+        table = summary(directory)
+    except DatasetError as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(table.to_string(float_format=lambda x: f"{x:.3f}"))
