@@ -1,0 +1,364 @@
+"""Campaign runner: per gait rest, tare, SET_GAIT, START, record, STOP; retries, reconnects, faults, interrupts."""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from bench import __version__
+from bench import journal as jn
+from bench.calibration import Calibration
+from bench.campaign import Campaign, GaitStep, tare_due
+from bench.recorder import Finished, GaitRecorder, fault_names
+from bench.session import DeviceLost, DeviceRefused, Link, Received, Session
+from protocol.messages import (
+    PROTOCOL_MAJOR,
+    PROTOCOL_MINOR,
+    ClearFault,
+    Configure,
+    Direction,
+    Event,
+    EventKind,
+    GetStatus,
+    Samples,
+    SetGait,
+    Start,
+    State,
+    Status,
+    Stop,
+    Tare,
+    TareResult,
+)
+
+ALL_CHANNELS = 0xFF
+FAULT_EVENTS = {EventKind.FAULT, EventKind.ESTOP, EventKind.WATCHDOG_TRIP}
+STALL_S = 5.0  #: wall seconds without any sample before the link counts as lost
+BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0, 8.0)  #: reconnect waits; after the last one the campaign halts
+
+
+class DeviceFaulted(RuntimeError):
+    """The device reported FAULT or ESTOP: the campaign stops (resumable) until a person clears the cause."""
+
+
+class OperatorStop(RuntimeError):
+    """The operator chose to stop now."""
+
+
+class SampleLoss(RuntimeError):
+    """A gait lost more samples than the campaign allows."""
+
+
+class UI(Protocol):
+    """What the runner tells people and asks them (bench.progress implements it for a terminal)."""
+
+    def start(self, total: int, done: int) -> None: ...
+    def gait(self, step: GaitStep, attempt: int) -> None: ...
+    def advance(self, step: GaitStep, state: str) -> None: ...
+    def warn(self, line: str) -> None: ...
+    def interrupted(self) -> str | None: ...  # None (no interrupt), "finish" or "stop"
+    def close(self) -> None: ...
+
+
+@dataclass
+class Context:
+    """Everything a run needs besides the gait list."""
+
+    campaign: Campaign
+    out_dir: Path
+    device_url: str
+    calibration: Calibration
+    open_link: Callable[[str], Link]
+    ui: UI
+    observers: list[Callable[[GaitStep, Received], None]] = field(default_factory=list)
+    sleep: Callable[[float], None] = time.sleep
+
+
+@dataclass
+class Attempt:
+    """Sample accounting and state of one gait attempt."""
+
+    first_index: int | None = None
+    last_index: int = -1
+    received: int = 0
+    device_us: int = 0  #: device time of the newest sample
+    last_sample_wall: float = field(default_factory=time.monotonic)
+    done: bool = False
+    tare: TareResult | None = None
+    dropped_device: int = 0
+
+    def expected(self) -> int:
+        return 0 if self.first_index is None else self.last_index - self.first_index + 1
+
+
+class Runner:
+    """Runs gait steps against one device, recording each to MCAP and keeping the journal."""
+
+    def __init__(self, ctx: Context, journal: jn.Journal, state: jn.JournalState) -> None:
+        self.ctx, self.journal, self.state = ctx, journal, state
+        self.session: Session | None = None
+        self.step: GaitStep | None = None
+        self.attempt = Attempt()
+        self.recorder: GaitRecorder | None = None
+        self.stop_after_gait = False
+        self.ran = 0
+
+    # ------------------------------------------------------------------ connection
+
+    def connect(self) -> None:
+        """Open the link, HELLO/INFO (version check), clear nothing silently, CONFIGURE."""
+        c = self.ctx.campaign
+        link = self.ctx.open_link(self.ctx.device_url)
+        session = Session(link, heartbeat_s=min(0.05, c.watchdog_ms / 4000))
+        self.session = session
+        try:
+            info = session.hello(self._on_message)
+            status = self._status()
+            if status.state in (State.FAULT, State.ESTOP):
+                raise DeviceFaulted(f"device {info.device_id} is in {State(status.state).name} "
+                                    f"({fault_names(status.fault_flags) or 'no flags'}); clear the cause, then "
+                                    "`finbench resume DIR --clear-fault`")
+            if status.state != State.IDLE:
+                session.command(Stop(), self._on_message)
+            session.command(Configure(sample_rate_hz=c.sample_rate_hz, channels=ALL_CHANNELS,
+                                      block_samples=c.block_samples, watchdog_ms=c.watchdog_ms), self._on_message)
+        except BaseException:
+            session.close()
+            self.session = None
+            raise
+
+    def clear_fault(self) -> None:
+        assert self.session is not None
+        self.session.command(ClearFault(), self._on_message)
+
+    def _status(self) -> Status:
+        assert self.session is not None
+        got: list[Status] = []
+
+        def keep(r: Received) -> None:
+            if isinstance(r.message, Status):
+                got.append(r.message)
+            self._on_message(r)
+
+        self.session.command(GetStatus(), keep)
+        deadline = time.monotonic() + self.session.reply_timeout_s
+        while not got and time.monotonic() < deadline:
+            for r in self.session.pump():
+                keep(r)
+        if not got:
+            raise DeviceLost("no STATUS answer to GET_STATUS")
+        return got[-1]
+
+    def reconnect(self) -> None:
+        """Reopen the link with backoff; raise DeviceLost after the last try."""
+        self.disconnect()
+        for wait in BACKOFF_S:
+            self.ctx.ui.warn(f"link to {self.ctx.device_url} lost; reconnecting in {wait:g} s")
+            self.ctx.sleep(wait)
+            try:
+                self.connect()
+                self.ctx.ui.warn("reconnected")
+                return
+            except (DeviceLost, OSError) as exc:
+                self.ctx.ui.warn(f"reconnect failed: {exc}")
+        raise DeviceLost(f"{self.ctx.device_url}: still unreachable after {len(BACKOFF_S)} tries; check the cable "
+                         "and the port, then `finbench resume DIR`")
+
+    def disconnect(self) -> None:
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def stop_actuators(self) -> None:
+        """Best effort STOP (the device ramps out); errors are swallowed: the link may already be gone."""
+        if self.session is None:
+            return
+        try:
+            self.session.command(Stop(), lambda r: None)
+        except (DeviceLost, DeviceRefused):
+            pass
+
+    # ------------------------------------------------------------------ messages
+
+    def _on_message(self, r: Received) -> None:
+        m, a = r.message, self.attempt
+        if self.recorder is not None:
+            self.recorder.frame(m, r.time_ns)
+        if isinstance(m, Samples):
+            n = len(m.samples)
+            if n:
+                if a.first_index is None:
+                    a.first_index = m.first_index
+                a.last_index = max(a.last_index, m.first_index + n - 1)
+                a.received += n
+                a.device_us = m.t0_us + (n - 1) * m.period_us
+                a.last_sample_wall = time.monotonic()
+        elif isinstance(m, Event):
+            if m.kind in (EventKind.GAIT_DONE, EventKind.STOPPED):
+                a.done = True
+            elif m.kind in FAULT_EVENTS:
+                raise DeviceFaulted(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
+        elif isinstance(m, Status):
+            a.dropped_device = m.samples_dropped
+            if m.state in (State.FAULT, State.ESTOP):
+                raise DeviceFaulted(f"device entered {State(m.state).name} ({fault_names(m.fault_flags)})")
+        elif isinstance(m, TareResult):
+            a.tare = m
+        if self.step is not None:
+            for observer in self.ctx.observers:
+                observer(self.step, r)
+
+    def _pump(self) -> None:
+        assert self.session is not None
+        for r in self.session.pump():
+            self._on_message(r)
+        if time.monotonic() - self.attempt.last_sample_wall > STALL_S:
+            raise DeviceLost(f"no samples for {STALL_S:g} s")
+        answer = self.ctx.ui.interrupted()
+        if answer == "stop":
+            raise OperatorStop("stopped by the operator")
+        if answer == "finish":
+            self.stop_after_gait = True
+
+    def _wait(self, until: Callable[[], bool], device_limit_s: float, what: str) -> None:
+        start = self.attempt.device_us
+        while not until():
+            self._pump()
+            if self.attempt.device_us - start > device_limit_s * 1e6:
+                raise DeviceLost(f"{what} did not happen within {device_limit_s:g} s of device time")
+
+    def _wait_device(self, seconds: float) -> None:
+        start = self.attempt.device_us
+        self._wait(lambda: self.attempt.device_us - start >= seconds * 1e6, seconds + 60, "rest")
+
+    def _command(self, msg: Any) -> None:
+        assert self.session is not None
+        self.session.command(msg, self._on_message)
+
+    # ------------------------------------------------------------------ one gait
+
+    def metadata(self, step: GaitStep) -> dict[str, Any]:
+        c, info = self.ctx.campaign, self.session.info if self.session else None
+        return {
+            "campaign_id": c.campaign_id, "material": c.material, "fin_id": c.fin_id, "operator": c.operator,
+            "gait": step.to_dict(), "gait_id": step.gait_id,
+            "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
+            "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
+            "device_url": self.ctx.device_url, "calibration": self.ctx.calibration.to_dict(),
+            "sample_rate_hz": str(c.sample_rate_hz), "software_version": __version__, "host": socket.gethostname(),
+            "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "campaign": c.to_dict(),
+        }
+
+    def record_gait(self, step: GaitStep, attempt: int = 1) -> tuple[Finished, Attempt]:
+        """One attempt: rest, tare, SET_GAIT, START, cycles, settle, STOP. Returns the finished file."""
+        c = self.ctx.campaign
+        self.step, self.attempt = step, Attempt()
+        rec = GaitRecorder(self.ctx.out_dir, step.gait_id, self.metadata(step),
+                           {"campaign.toml": ("application/toml", c.source_text.encode())}, time.time_ns())
+        self.recorder = rec
+        assert self.session is not None
+        self.session.tap = rec.raw
+        try:
+            rec.gait(step.to_dict(), c.cycles, time.time_ns())
+            self._wait_device(c.rest_s)
+            if tare_due(c, self.ran):
+                self._command(Tare(samples=c.tare_samples))
+                self._wait(lambda: self.attempt.tare is not None, c.tare_samples / c.sample_rate_hz + 30, "TARE")
+            g = step.gait
+            self._command(SetGait(frequency_hz=g.frequency_hz, stroke_amplitude_deg=g.stroke_amplitude_deg,
+                                  pitch_amplitude_deg=g.pitch_amplitude_deg,
+                                  stroke_pitch_offset_deg=g.stroke_pitch_offset_deg, cycles=c.cycles,
+                                  direction=Direction.BACKWARD if g.direction == "backward" else Direction.FORWARD))
+            self.attempt.done = False
+            self._command(Start())
+            self._wait(lambda: self.attempt.done, (c.cycles + 3) / g.frequency_hz + 30, "GAIT_DONE")
+            self._wait_device(c.settle_s)
+            self._command(Stop())
+            a = self.attempt
+            lost = a.expected() - a.received
+            stats = {**self.session.decoder.errors, "frames_lost": self.session.decoder.frames_lost,
+                     "samples_expected": a.expected(), "samples_received": a.received, "samples_lost": lost,
+                     "samples_dropped_device": a.dropped_device}
+            rec.link_stats(stats, time.time_ns())
+            if a.expected() and lost / a.expected() > c.max_sample_loss:
+                raise SampleLoss(f"lost {lost} of {a.expected()} samples ({lost / a.expected():.2%} > "
+                                 f"{c.max_sample_loss:.2%})")
+            return rec.finish(), a
+        except (SampleLoss, DeviceFaulted):
+            self._keep_failed(rec, attempt)
+            raise
+        finally:
+            if self.session is not None:
+                self.session.tap = None
+            self.recorder = None
+            self.step = None
+            if not rec._closed:
+                rec.abort()
+
+    def _keep_failed(self, rec: GaitRecorder, attempt: int) -> None:
+        """Publish a failed attempt's recording as evidence under DIR/failed/ (never under a final name)."""
+        failed = self.ctx.out_dir / "failed"
+        failed.mkdir(exist_ok=True)
+        rec.final = failed / f"{rec.gait_id}.attempt{attempt}.mcap"
+        try:
+            rec.finish()
+        except (OSError, ValueError):
+            rec.abort()
+
+    # ------------------------------------------------------------------ the campaign
+
+    def run(self, steps: list[GaitStep]) -> str:
+        """Run `steps` in order; return "finished" or "stopped". Raises DeviceFaulted / DeviceLost to halt."""
+        entries = self.state.gaits
+        for step in steps:
+            entry = entries[step.gait_id]
+            while True:
+                entry.attempts += 1
+                entry.state, entry.reason, entry.time = "running", "", _now()
+                self.journal.update(entry)
+                self.ctx.ui.gait(step, entry.attempts)
+                try:
+                    done, a = self.record_gait(step, entry.attempts)
+                except SampleLoss as exc:
+                    self.ctx.ui.warn(f"{step.gait_id}: {exc}")
+                    if entry.attempts > self.ctx.campaign.retries:
+                        entry.state, entry.reason = "failed", f"sample loss: {exc}"
+                        self.journal.update(entry)
+                        self.ctx.ui.advance(step, "failed")
+                        break
+                    continue
+                except DeviceLost as exc:
+                    entry.state, entry.reason = "pending", f"link lost: {exc}; re-run"
+                    self.journal.update(entry)
+                    self.reconnect()
+                    continue
+                except DeviceFaulted as exc:
+                    entry.state, entry.reason = "failed", str(exc)
+                    self.journal.update(entry)
+                    self.journal.session("fault", reason=str(exc), gait_id=step.gait_id)
+                    raise
+                except (OperatorStop, KeyboardInterrupt):
+                    self.stop_actuators()
+                    entry.state, entry.reason = "pending", "interrupted by the operator; re-run on resume"
+                    self.journal.update(entry)
+                    self.journal.session("stopped", reason="operator: stop now", gait_id=step.gait_id)
+                    return "stopped"
+                entry.state, entry.file, entry.sha256 = "done", done.path.name, done.sha256
+                entry.samples, entry.samples_lost = a.received, a.expected() - a.received
+                entry.reason, entry.time = "", _now()
+                self.journal.update(entry)
+                self.ran += 1
+                self.ctx.ui.advance(step, "done")
+                break
+            if self.stop_after_gait:
+                self.journal.session("stopped", reason="operator: finish the gait, then stop")
+                return "stopped"
+        self.journal.session("finished")
+        return "finished"
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
