@@ -59,7 +59,10 @@ def amplitude(x: np.ndarray) -> float:
 
 
 def phase_offset_deg(t: np.ndarray, stroke: np.ndarray, pitch: np.ndarray, frequency_hz: float) -> float:
-    """Phase of pitch ahead of stroke at the flap frequency, in degrees of the cycle, wrapped to (-180, 180]."""
+    """Phase of pitch ahead of stroke at the flap frequency, in degrees of the cycle, wrapped to (-180, 180].
+
+    This is the raw lead; analysis.kinematics.spo_from_pitch_lead turns it into a stroke-pitch offset.
+    """
     w = np.exp(-2j * np.pi * frequency_hz * t)
     xs = np.sum((stroke - stroke.mean()) * w)
     xp = np.sum((pitch - pitch.mean()) * w)
@@ -77,7 +80,7 @@ def cycle_values(sig: Signals, start: float, end: float, frequency_hz: float) ->
     pitch = sig.smoothed["pitch_deg"][s]
     out["stroke_amplitude_deg"] = amplitude(stroke)
     out["pitch_amplitude_deg"] = amplitude(pitch)
-    out["phase_offset_deg"] = phase_offset_deg(sig.t[s], stroke, pitch, frequency_hz)
+    out["pitch_lead_deg"] = phase_offset_deg(sig.t[s], stroke, pitch, frequency_hz)
     return out
 
 

@@ -10,6 +10,7 @@ import numpy as np
 from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
 from analysis.cycles import choose, detect_cycles
 from analysis.gait_space import attainable
+from analysis.kinematics import spo_from_pitch_lead
 from analysis.quality import FLAG_NAMES, Thresholds, flags_for
 from analysis.recordings import Recording
 from analysis.units import to_signals
@@ -81,6 +82,7 @@ def extract_gait(rec: Recording, settings: Settings | None = None) -> GaitRows:
     cycle_rows = []
     for number, start, end, u in zip(cyc.numbers, cyc.starts, cyc.ends, used, strict=True):
         vals = cycle_values(sig, float(start), float(end), f)
+        vals["phase_offset_deg"] = float(spo_from_pitch_lead(vals.pop("pitch_lead_deg"), ident["direction"]))
         cycle_rows.append({"gait_id": ident["gait_id"], "cycle": int(number), "used": bool(u),
                            "start_s": float(start), "end_s": float(end), **vals})
     used_rows = [r for r in cycle_rows if r["used"]]
@@ -122,11 +124,19 @@ def _means(rows: list[dict[str, Any]]) -> dict[str, float]:
         if name in _STD_NAMES:
             out[_STD_NAMES[name]] = float(vals.std(ddof=1)) if len(vals) > 1 else float("nan")
     for src, dst in (("stroke_amplitude_deg", "measured_stroke_amplitude_deg"),
-                     ("pitch_amplitude_deg", "measured_pitch_amplitude_deg"),
-                     ("phase_offset_deg", "measured_phase_offset_deg")):
+                     ("pitch_amplitude_deg", "measured_pitch_amplitude_deg")):
         vals = np.array([r[src] for r in rows], float)
-        out[dst] = float(np.nanmean(vals)) if len(vals) and np.isfinite(vals).any() else float("nan")
+        out[dst] = float(np.mean(vals)) if len(vals) else float("nan")
+    out["measured_phase_offset_deg"] = _circular_mean_deg(np.array([r["phase_offset_deg"] for r in rows], float))
     return out
+
+
+def _circular_mean_deg(angles: np.ndarray) -> float:
+    """Mean of angles (deg) on the circle, ignoring NaN; NaN if none (e.g. a gait with no pitch motion)."""
+    a = angles[np.isfinite(angles)]
+    if not len(a):
+        return float("nan")
+    return float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(a))))))
 
 
 def _truth(rec: Recording, used: list[int]) -> dict[str, float]:

@@ -52,7 +52,7 @@ def write_gait(
     env = rise * np.clip((0.2 + (cycles_run + 1) * period - t) / (0.5 * period), 0, 1)
     ph = 2 * np.pi * f * (tau - lag_s)
     s_deg = env * stroke * np.sin(ph) + rng.normal(0, 0.07, len(t))
-    p_deg = env * pitch * np.sin(ph + np.radians(offset)) + rng.normal(0, 0.07, len(t))
+    p_deg = env * pitch * np.sin(ph + np.radians(90.0 + offset)) + rng.normal(0, 0.07, len(t))
     thrust_n = tare_offset_n + env * (thrust + 0.6 * np.sin(2 * ph)) + rng.normal(0, 0.005, len(t))
     if saturate:
         thrust_n = thrust_n * 30

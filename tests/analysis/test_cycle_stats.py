@@ -59,3 +59,13 @@ def test_resample_cycle_on_phase_grid():
     expected = 30 * np.sin(2 * np.pi * h["phase"])
     assert np.max(np.abs(h["stroke_deg"] - expected)) < 0.5
     assert np.mean(h["thrust_n"]) == pytest.approx(0.8, abs=0.01)
+
+
+def test_spo_convention_round_trip():
+    from analysis.kinematics import commanded_angles, spo_from_pitch_lead
+
+    phase = np.arange(1000) / 1000
+    for spo, direction in ((-22.5, 0), (0.0, 0), (45.0, 0), (22.5, 1)):
+        s, p = commanded_angles(30.0, 20.0, spo, direction, phase)
+        lead = phase_offset_deg(phase, s, p, 1.0)
+        assert spo_from_pitch_lead(lead, direction) == pytest.approx(spo, abs=0.01)
