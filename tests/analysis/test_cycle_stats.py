@@ -42,7 +42,7 @@ def test_cycle_means_amplitudes_and_offset():
     assert v["power_w"] == pytest.approx(4.98 * 1.25, rel=1e-3)
     assert v["stroke_amplitude_deg"] == pytest.approx(30.0, abs=0.3)
     assert v["pitch_amplitude_deg"] == pytest.approx(20.0, abs=0.3)
-    assert v["phase_offset_deg"] == pytest.approx(22.5, abs=0.5)
+    assert v["pitch_lead_deg"] == pytest.approx(22.5, abs=0.5)  # raw lead; extract turns it into an SPO
 
 
 def test_backward_offset_wraps():
