@@ -231,5 +231,7 @@ fin_status_t fin_device_get_info(const fin_device_t *d, fin_device_info_t *info)
     uint64_t t_sample = 0;
     fin_sampler_next_us(&d->sampler, &t_sample);
     info->next_due_us = t_sample < d->next_control_us ? t_sample : d->next_control_us;
+    info->block_period_us = (uint64_t)d->sampler.block_samples * 1000000u / d->sampler.rate_hz;
+    info->watchdog_us = d->watchdog.timeout_us;
     return FIN_OK;
 }

@@ -46,6 +46,8 @@ typedef struct {
     uint32_t heartbeats;         /* HEARTBEATs received */
     uint32_t samples_dropped;
     uint64_t next_due_us;        /* when fin_device_poll next has work (control step or sample) */
+    uint64_t block_period_us;    /* simulated time one full SAMPLES block spans */
+    uint64_t watchdog_us;        /* heartbeat timeout */
 } fin_device_info_t;
 
 typedef struct {

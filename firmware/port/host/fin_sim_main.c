@@ -27,7 +27,7 @@ typedef struct {
     uint64_t seed;
     double speed;                /* 0 = as fast as possible */
     int grace_ms;                /* wall-clock wait for a heartbeat at a horizon point */
-    int window_blocks;           /* SAMPLES blocks the simulation may run ahead of the host's heartbeats */
+    int window_blocks;           /* SAMPLES blocks the simulation may run ahead of the host's heartbeats (0: auto) */
 } sim_opts_t;
 
 typedef struct {
@@ -76,7 +76,7 @@ static int parse_args(int argc, char **argv, sim_opts_t *o)
         {"speed", required_argument, 0, 'x'},    {"materials-dir", required_argument, 0, 'd'},
         {"grace-ms", required_argument, 0, 'g'}, {"window-blocks", required_argument, 0, 'w'},
         {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
-    *o = (sim_opts_t){NULL, FIN_SIM_MATERIALS_DIR, 1, 0.0, 2000, 3};
+    *o = (sim_opts_t){NULL, FIN_SIM_MATERIALS_DIR, 1, 0.0, 2000, 0};
     int c;
     char *end = NULL;
     while ((c = getopt_long(argc, argv, "m:s:x:d:g:w:h", opts, NULL)) != -1) {
@@ -123,6 +123,15 @@ static fin_status_t device_config(const fin_material_t *m, fin_device_config_t *
     snprintf(cfg->build_id, sizeof cfg->build_id, "%s", FIN_BUILD_ID);
     snprintf(cfg->device_id, sizeof cfg->device_id, "sim-%.12s", m->name);
     return FIN_OK;
+}
+
+/* The lockstep window: as many blocks as fit in 80 % of the watchdog time, so the first heartbeat of a session
+   (applied once the window is used up) still arrives before the watchdog trips. */
+static int window_blocks(const sim_opts_t *o, const fin_device_info_t *info)
+{
+    if (o->window_blocks > 0) return o->window_blocks;
+    uint64_t n = info->block_period_us ? info->watchdog_us * 4u / 5u / info->block_period_us : 1u;
+    return n < 1u ? 1 : (n > 64u ? 64 : (int)n);
 }
 
 /* Waits (up to grace_ms; -1 forever) until the input holds a complete frame of `type` (0: any) and releases
@@ -192,11 +201,11 @@ int main(int argc, char **argv)
         if (!info.session) {
             wait_release(&g_sim.link, 0, -1); /* before a session: time stands still until the host speaks */
         } else {
-            if (!had_session) credit = o.window_blocks;
+            if (!had_session) credit = window_blocks(&o, &info);
             credit -= (int)(info.blocks_sent - blocks_seen);
             if (!lockstep && info.heartbeats != hb_seen) { /* the host is back: lockstep again */
                 lockstep = true;
-                credit = o.window_blocks;
+                credit = window_blocks(&o, &info);
             }
             if (g_sim.link.write_stalled) lockstep = false;
             while (lockstep && credit <= 0) {

@@ -1,0 +1,179 @@
+"""Byte links from device URLs: serial ports and the simulated bench (sim://); the only Python code that opens ports.
+
+URLs (DESIGN rule 4):
+  /dev/ttyACM0, COM3, or any pyserial URL (loop://, spy://...)    a real fin controller
+  sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pseudo-terminal (launched here)
+  replay://RECORDING                                                 a recording answering as the device did (later)
+  can://CHANNEL                                                      the controller over CAN (later)
+Faults (byte loss, corruption, stalls) will be URL options of sim:// or of a fault proxy (DESIGN rule 5); options
+not listed in SIM_OPTIONS are refused by name now.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import subprocess
+import time
+from pathlib import Path
+from typing import Protocol
+from urllib.parse import parse_qsl, urlsplit
+
+import serial
+
+REPO = Path(__file__).resolve().parents[1]
+MATERIALS_DIR = REPO / "firmware" / "sim" / "materials"
+FIN_SIM_DEFAULT = REPO / "firmware" / "build" / "fin-sim"
+SCHEMES = ("serial path", "sim://", "replay://", "can://")
+
+#: sim:// query options -> fin-sim command-line option
+SIM_OPTIONS = {"seed": "--seed", "speed": "--speed", "grace_ms": "--grace-ms", "window_blocks": "--window-blocks"}
+
+
+class TransportError(RuntimeError):
+    """A device URL could not be opened; the message is one line naming the problem and the fix."""
+
+
+class Link(Protocol):
+    """A byte link to a device, pyserial-style: read(size) waits at most `timeout` seconds for the first byte."""
+
+    url: str
+    timeout: float | None
+
+    @property
+    def in_waiting(self) -> int: ...
+    def read(self, size: int = 1) -> bytes: ...
+    def write(self, data: bytes) -> int | None: ...
+    def close(self) -> None: ...
+
+
+def sim_materials(materials_dir: Path = MATERIALS_DIR) -> list[str]:
+    """Material names the simulated bench knows (one TOML file each)."""
+    return sorted(p.stem for p in materials_dir.glob("*.toml"))
+
+
+def fin_sim_path() -> Path:
+    """The fin-sim executable: $FINBENCH_FIN_SIM or firmware/build/fin-sim in this checkout."""
+    return Path(os.environ.get("FINBENCH_FIN_SIM", FIN_SIM_DEFAULT))
+
+
+class SerialLink:
+    """A pyserial port (a device path or a pyserial URL), with the URL it was opened from."""
+
+    def __init__(self, url: str, port: str | None = None, timeout: float = 0.1) -> None:
+        self.url = url
+        try:
+            self._ser = serial.serial_for_url(port or url, baudrate=1_000_000, timeout=timeout)
+        except (serial.SerialException, ValueError) as exc:
+            raise TransportError(f"cannot open {port or url}: {exc}") from None
+
+    @property
+    def timeout(self) -> float | None:
+        return self._ser.timeout
+
+    @timeout.setter
+    def timeout(self, value: float | None) -> None:
+        self._ser.timeout = value
+
+    @property
+    def in_waiting(self) -> int:
+        return self._ser.in_waiting
+
+    def read(self, size: int = 1) -> bytes:
+        return self._ser.read(size)
+
+    def write(self, data: bytes) -> int | None:
+        return self._ser.write(data)
+
+    def close(self) -> None:
+        self._ser.close()
+
+
+class SimLink(SerialLink):
+    """fin-sim started as a child process; its pseudo-terminal opened with pyserial. close() stops the process."""
+
+    def __init__(self, url: str, material: str, options: dict[str, str]) -> None:
+        exe = fin_sim_path()
+        if not exe.exists():
+            raise TransportError(f"{exe} not found: run `make -C firmware host` (or set FINBENCH_FIN_SIM)")
+        args = [str(exe), "--material", material, "--materials-dir", str(MATERIALS_DIR)]
+        for key, value in options.items():
+            args += [SIM_OPTIONS[key], value]
+        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        port = self._read_port_line()
+        try:
+            super().__init__(url, port)
+        except TransportError:
+            self._stop()
+            raise
+        self.port = port
+
+    def _read_port_line(self) -> str:
+        assert self.process.stdout is not None
+        ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
+        line = self.process.stdout.readline() if ready else ""
+        if not line.startswith("PORT "):
+            self._stop()
+            err = (self.process.stderr.read() if self.process.stderr else "").strip()
+            raise TransportError(f"fin-sim did not start: {err or line.strip() or 'no PORT line within 10 s'}")
+        return line.split(None, 1)[1].strip()
+
+    def _stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream:
+                stream.close()
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            self._stop()
+
+
+def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
+    """sim://MATERIAL?opt=value... -> (material, options); one-line TransportError for anything unknown."""
+    parts = urlsplit(url)
+    material = (parts.netloc + parts.path).strip("/")
+    valid = sim_materials()
+    if material not in valid:
+        raise TransportError(f"unknown material '{material}' in {url} (valid: {', '.join(valid)})")
+    options: dict[str, str] = {}
+    for key, value in parse_qsl(parts.query, keep_blank_values=True):
+        if key not in SIM_OPTIONS:
+            raise TransportError(f"unknown option '{key}' in {url} (valid: {', '.join(SIM_OPTIONS)})")
+        options[key] = value
+    if "speed" in options and options["speed"] != "max":
+        try:
+            if float(options["speed"]) <= 0:
+                raise ValueError
+        except ValueError:
+            raise TransportError(f"bad speed '{options['speed']}' in {url} (a positive number or max)") from None
+    return material, options
+
+
+def open_link(url: str) -> Link:
+    """Opens the byte link a device URL names."""
+    scheme = urlsplit(url).scheme if "://" in url else ""
+    if scheme == "sim":
+        material, options = parse_sim_url(url)
+        return SimLink(url, material, options)
+    if scheme in ("replay", "can"):
+        raise TransportError(f"{scheme}:// is not implemented yet (a later issue): {url}")
+    if scheme in ("", "loop", "spy", "socket", "rfc2217", "hwgrep", "alt"):
+        return SerialLink(url)
+    raise TransportError(f"unknown device URL scheme '{scheme}://' in {url} (valid: {', '.join(SCHEMES)})")
+
+
+def wait_closed(link: Link, timeout: float = 5.0) -> None:
+    """For tests: waits until a SimLink's process has exited."""
+    proc = getattr(link, "process", None)
+    deadline = time.monotonic() + timeout
+    while proc is not None and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
