@@ -89,9 +89,20 @@ class Attempt:
     done: bool = False
     tare: TareResult | None = None
     dropped_device: int = 0
+    blocks: list[tuple[int, int]] = field(default_factory=list)  #: (first_index, count) of each SAMPLES block
+    gait_start: int | None = None  #: sample index at GAIT_STARTED
+    gait_end: int | None = None  #: sample index at GAIT_DONE / STOPPED
 
     def expected(self) -> int:
         return 0 if self.first_index is None else self.last_index - self.first_index + 1
+
+    def gait_loss(self) -> tuple[int, int]:
+        """(samples lost, samples expected) between GAIT_STARTED and GAIT_DONE: the data the analysis uses."""
+        if self.gait_start is None or self.gait_end is None:
+            return self.expected() - self.received, self.expected()
+        lo, hi = self.gait_start, self.gait_end
+        got = sum(max(0, min(hi, f + n - 1) - max(lo, f) + 1) for f, n in self.blocks)
+        return (hi - lo + 1) - got, hi - lo + 1
 
 
 class Runner:
@@ -135,19 +146,17 @@ class Runner:
         self.session.command(ClearFault(), self._on_message)
 
     def _status(self) -> Status:
+        """GET_STATUS is answered with a STATUS (no ACK)."""
         assert self.session is not None
         got: list[Status] = []
-
-        def keep(r: Received) -> None:
-            if isinstance(r.message, Status):
-                got.append(r.message)
-            self._on_message(r)
-
-        self.session.command(GetStatus(), keep)
+        self.session.send(GetStatus())
         deadline = time.monotonic() + self.session.reply_timeout_s
         while not got and time.monotonic() < deadline:
             for r in self.session.pump():
-                keep(r)
+                if isinstance(r.message, Status):
+                    got.append(r.message)
+                else:
+                    self._on_message(r)
         if not got:
             raise DeviceLost("no STATUS answer to GET_STATUS")
         return got[-1]
@@ -194,11 +203,15 @@ class Runner:
                     a.first_index = m.first_index
                 a.last_index = max(a.last_index, m.first_index + n - 1)
                 a.received += n
+                a.blocks.append((m.first_index, n))
                 a.device_us = m.t0_us + (n - 1) * m.period_us
                 a.last_sample_wall = time.monotonic()
         elif isinstance(m, Event):
-            if m.kind in (EventKind.GAIT_DONE, EventKind.STOPPED):
+            if m.kind == EventKind.GAIT_STARTED:
+                a.gait_start = m.sample_index
+            elif m.kind in (EventKind.GAIT_DONE, EventKind.STOPPED):
                 a.done = True
+                a.gait_end = m.sample_index if a.gait_end is None else a.gait_end
             elif m.kind in FAULT_EVENTS:
                 raise DeviceFaulted(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
         elif isinstance(m, Status):
@@ -283,9 +296,13 @@ class Runner:
                      "samples_expected": a.expected(), "samples_received": a.received, "samples_lost": lost,
                      "samples_dropped_device": a.dropped_device}
             rec.link_stats(stats, time.time_ns())
-            if a.expected() and lost / a.expected() > c.max_sample_loss:
-                raise SampleLoss(f"lost {lost} of {a.expected()} samples ({lost / a.expected():.2%} > "
-                                 f"{c.max_sample_loss:.2%})")
+            gait_lost, gait_expected = a.gait_loss()
+            if lost:
+                self.ctx.ui.warn(f"{step.gait_id}: {lost} of {a.expected()} samples missing "
+                                 f"({gait_lost} inside the gait)")
+            if gait_expected and gait_lost / gait_expected > c.max_sample_loss:
+                raise SampleLoss(f"lost {gait_lost} of {gait_expected} samples during the gait "
+                                 f"({gait_lost / gait_expected:.2%} > {c.max_sample_loss:.2%})")
             return rec.finish(), a
         except (SampleLoss, DeviceFaulted):
             self._keep_failed(rec, attempt)

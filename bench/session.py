@@ -88,9 +88,16 @@ class Session:
             self.tap("tx", data, self.wall_ns())
         return seq
 
-    def heartbeat(self) -> None:
-        """Feed the device's watchdog (and, against fin-sim, extend its simulation lease)."""
-        self.send(Heartbeat(host_time_ms=int((self.mono() - self._t0) * 1000) & 0xFFFFFFFF))
+    def heartbeat(self, count: int = 1) -> None:
+        """Feed the device's watchdog; against fin-sim each HEARTBEAT is one more block of simulation credit."""
+        ms = int((self.mono() - self._t0) * 1000) & 0xFFFFFFFF
+        data = b"".join(self.encoder.encode(Heartbeat(host_time_ms=ms)) for _ in range(count))
+        try:
+            self.link.write(data)
+        except (OSError, ValueError) as exc:
+            raise DeviceLost(f"write failed: {exc}") from exc
+        if self.tap is not None:
+            self.tap("tx", data, self.wall_ns())
         self._last_hb = self.mono()
 
     def pump(self) -> list[Received]:
@@ -111,7 +118,7 @@ class Session:
                 out.append(Received(now, frame.message))
         blocks = sum(isinstance(r.message, Samples) for r in out)
         if blocks or self.mono() - self._last_hb >= self.heartbeat_s:
-            self.heartbeat()
+            self.heartbeat(max(blocks, 1))
         return out
 
     # ------------------------------------------------------------------ requests

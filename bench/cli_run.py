@@ -1,0 +1,70 @@
+"""`finbench run` and `finbench resume`: thin click wrappers around bench.campaign_dir."""
+
+from __future__ import annotations
+
+import datetime as dt
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from bench import campaign_dir
+from bench.calibration import CalibrationError
+from bench.campaign import CampaignError
+from bench.journal import JournalError
+from bench.progress import TerminalUI
+
+
+def _common(fn: Any) -> Any:
+    fn = click.option("--yes", "-y", is_flag=True, help="Answer the pre-run checklist (unattended runs, CI).")(fn)
+    fn = click.option("--view", is_flag=True, help="Stream the run to Rerun (viewer, or .rrd without a display).")(fn)
+    return fn
+
+
+def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
+    from bench.transport import TransportError, open_link
+
+    ui = TerminalUI()
+    ui.install()
+    observers = []
+    if view:
+        from bench.live_view import LiveView
+
+        observers.append(LiveView.for_run(out))
+    try:
+        outcome = action(ui=ui, open_link=open_link, confirm=lambda item: click.confirm(item, default=False),
+                         now=dt.datetime.now(dt.UTC), observers=observers, **kwargs)
+    except (CampaignError, JournalError, CalibrationError, campaign_dir.SetupError, TransportError) as exc:
+        ui.close()
+        raise click.ClickException(str(exc)) from None
+    finally:
+        for o in observers:
+            o.close()
+    click.echo(outcome.message, err=outcome.exit_code != 0)
+    sys.exit(outcome.exit_code)
+
+
+@click.command()
+@click.argument("campaign_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--device", help="Device URL; overrides campaign.device (e.g. /dev/ttyACM0, sim://pdms-1-10).")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Campaign directory (one MCAP per gait + journal.jsonl).")
+@_common
+def run(campaign_file: Path, device: str | None, out: Path, yes: bool, view: bool) -> None:
+    """Run CAMPAIGN_FILE against a device, recording every gait to OUT."""
+    _execute(campaign_dir.start, view, out, campaign_path=campaign_file, out_dir=out, device=device, yes=yes)
+
+
+@click.command()
+@click.argument("out", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--campaign", "campaign_file", type=click.Path(dir_okay=False, path_type=Path),
+              help="The campaign file (checked against the journal; default: the copy in DIR).")
+@click.option("--device", help="Device URL (must match the journal's).")
+@click.option("--clear-fault", is_flag=True, help="Send CLEAR_FAULT after connecting (the cause is fixed).")
+@_common
+def resume(out: Path, campaign_file: Path | None, device: str | None, clear_fault: bool, yes: bool,
+           view: bool) -> None:
+    """Continue the campaign in OUT with exactly the gaits not done."""
+    _execute(campaign_dir.resume, view, out, out_dir=out, campaign_path=campaign_file, device=device, yes=yes,
+             clear_fault=clear_fault)
