@@ -1,0 +1,106 @@
+"""High-order families in torch: MLP, CNN, DNN and the LSTM over one cycle; each predicts thrust and power at once."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from analysis.models.base import N_INPUTS, N_OUTPUTS, CommandedSeries, ForwardNet
+
+
+class MLP(ForwardNet):
+    """Multi-layer perceptron regression in the scikit-learn sense: one hidden ReLU layer on the static values."""
+
+    family = "mlp"
+
+    def __init__(self, hidden: int = 64) -> None:
+        super().__init__()
+        self.hidden = hidden
+        self.net = nn.Sequential(nn.Linear(N_INPUTS, hidden), nn.ReLU(), nn.Linear(hidden, N_OUTPUTS))
+
+    def architecture(self) -> dict[str, int | float | str]:
+        return {"hidden": self.hidden}
+
+    def core(self, xn: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        return self.net(xn)
+
+
+class DNN(ForwardNet):
+    """Dense network: `layers` fully connected SiLU layers of `width` units on the static values."""
+
+    family = "dnn"
+
+    def __init__(self, width: int = 128, layers: int = 3) -> None:
+        super().__init__()
+        self.width, self.layers = width, layers
+        mods: list[nn.Module] = []
+        for i in range(layers):
+            mods += [nn.Linear(N_INPUTS if i == 0 else width, width), nn.SiLU()]
+        self.net = nn.Sequential(*mods, nn.Linear(width, N_OUTPUTS))
+
+    def architecture(self) -> dict[str, int | float | str]:
+        return {"width": self.width, "layers": self.layers}
+
+    def core(self, xn: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        return self.net(xn)
+
+
+class CNN(ForwardNet):
+    """Circular 1-D convolutions over the commanded stroke/pitch cycle, pooled, plus the static values."""
+
+    family = "cnn"
+
+    def __init__(self, steps: int = 32, channels: int = 16, hidden: int = 64) -> None:
+        super().__init__()
+        self.steps, self.channels, self.hidden = steps, channels, hidden
+        self.series = CommandedSeries(steps)
+        self.conv = nn.Sequential(
+            nn.Conv1d(2, channels, 5, padding=2, padding_mode="circular"), nn.ReLU(),
+            nn.Conv1d(channels, channels, 5, padding=2, padding_mode="circular"), nn.ReLU(),
+        )
+        self.head = nn.Sequential(nn.Linear(2 * channels + N_INPUTS, hidden), nn.ReLU(), nn.Linear(hidden, N_OUTPUTS))
+
+    def architecture(self) -> dict[str, int | float | str]:
+        return {"steps": self.steps, "channels": self.channels, "hidden": self.hidden}
+
+    def core(self, xn: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        h = self.conv(self.series(raw).transpose(1, 2))  # (B, C, steps)
+        pooled = torch.cat((h.mean(dim=2), h.amax(dim=2)), dim=1)
+        return self.head(torch.cat((pooled, xn), dim=1))
+
+
+class LSTM(ForwardNet):
+    """Reads the commanded stroke and pitch over one cycle (with phase and the static values at each step) and
+    predicts the thrust and power histories; their means over the cycle are the predicted cycle values."""
+
+    family = "lstm"
+
+    def __init__(self, steps: int = 50, hidden: int = 32, layers: int = 2) -> None:
+        super().__init__()
+        self.steps, self.hidden, self.layers = steps, hidden, layers
+        self.series = CommandedSeries(steps)
+        phase = (torch.arange(steps, dtype=torch.float32) + 0.5) / steps
+        self.register_buffer("phase_feat", torch.stack((torch.sin(2 * math.pi * phase),
+                                                        torch.cos(2 * math.pi * phase)), dim=-1))
+        self.lstm = nn.LSTM(2 + 2 + N_INPUTS, hidden, num_layers=layers, batch_first=True)
+        self.head = nn.Linear(hidden, N_OUTPUTS)
+
+    def architecture(self) -> dict[str, int | float | str]:
+        return {"steps": self.steps, "hidden": self.hidden, "layers": self.layers}
+
+    def history_normalised(self, xn: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        """(B, steps, 2) normalised thrust and power over the cycle."""
+        b = raw.shape[0]
+        seq = torch.cat((self.series(raw), self.phase_feat.expand(b, -1, -1),
+                         xn[:, None, :].expand(-1, self.steps, -1)), dim=-1)
+        out, _ = self.lstm(seq)
+        return self.head(out)
+
+    def core(self, xn: torch.Tensor, raw: torch.Tensor) -> torch.Tensor:
+        return self.history_normalised(xn, raw).mean(dim=1)
+
+    def history(self, raw: torch.Tensor) -> torch.Tensor:
+        """(B, steps, 2) thrust (N) and power (W) histories at the bin centres of one cycle."""
+        return self.history_normalised(self.normalise_x(raw), raw) * self.y_std + self.y_mean
