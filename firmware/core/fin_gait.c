@@ -6,6 +6,12 @@
 #define GAIT_PI 3.14159265358979323846
 #define DEG2RAD (GAIT_PI / 180.0)
 
+/* Zero of the stroke-pitch offset (SPO): at SPO 0 the pitch leads the stroke by a quarter cycle (the feathering
+ * gait: plate flattest at mid-stroke, where it moves fastest), so delta = 90 deg + SPO (+ 180 deg backward).
+ * The one place in the firmware that fixes the paper's undefined SPO zero; docs/architecture.md, "Kinematics and
+ * the meaning of the stroke-pitch offset"; Python twin: analysis.gait_space.PITCH_LEAD_AT_ZERO_SPO_DEG. */
+#define FIN_GAIT_PITCH_LEAD_AT_ZERO_SPO_DEG 90.0
+
 static int param_ok(const fin_gait_params_t *p)
 {
     if (!(p->frequency_hz > 0.0f && p->frequency_hz <= FIN_GAIT_MAX_FREQUENCY_HZ)) return 0;
@@ -41,7 +47,8 @@ fin_status_t fin_gait_start(fin_gait_t *g, const fin_gait_params_t *p, uint64_t 
     g->p = *p;
     g->t_start_us = t_us;
     g->omega = 2.0 * GAIT_PI * (double)p->frequency_hz;
-    g->delta = (double)p->stroke_pitch_offset_deg * DEG2RAD + (p->direction == FIN_GAIT_BACKWARD ? GAIT_PI : 0.0);
+    g->delta = (FIN_GAIT_PITCH_LEAD_AT_ZERO_SPO_DEG + (double)p->stroke_pitch_offset_deg) * DEG2RAD +
+               (p->direction == FIN_GAIT_BACKWARD ? GAIT_PI : 0.0);
     g->ramp_s = ramp_cycles_of(p) / (double)p->frequency_hz;
     g->stopping = p->cycles > 0 ? 1u : 0u;
     g->stop_tau_s = g->ramp_s + (double)p->cycles / (double)p->frequency_hz;

@@ -1,4 +1,9 @@
-/* Gait generator: smooth sinusoidal stroke/pitch set-points from gait parameters and a time passed in (no clock). */
+/* Gait generator: smooth sinusoidal stroke/pitch set-points from gait parameters and a time passed in (no clock).
+ *
+ * Kinematics (steady part): stroke phi(t) = Phi sin(2 pi f t), pitch theta(t) = Theta sin(2 pi f t + delta) with
+ * delta = 90 deg + SPO for forward gaits and delta = 270 deg + SPO (+ 180 deg) for backward gaits: SPO 0 is a
+ * quarter-cycle pitch lead (FIN_GAIT_PITCH_LEAD_AT_ZERO_SPO_DEG in fin_gait.c; docs/architecture.md, "Kinematics
+ * and the meaning of the stroke-pitch offset"). t counts from the end of the ramp-in. */
 #ifndef FIN_GAIT_H
 #define FIN_GAIT_H
 
@@ -23,7 +28,7 @@ typedef struct {
     float frequency_hz;            /* flap frequency, (0, 20] Hz */
     float stroke_amplitude_deg;    /* Phi, [0, 135] */
     float pitch_amplitude_deg;     /* Theta, [0, 135] */
-    float stroke_pitch_offset_deg; /* delta in degrees of phase (22.5 = 1/16 cycle), [-360, 360] */
+    float stroke_pitch_offset_deg; /* SPO in degrees of phase (22.5 = 1/16 cycle), [-360, 360]; delta = 90 + SPO */
     uint16_t cycles;               /* steady cycles; 0 = run until fin_gait_stop */
     uint8_t direction;             /* FIN_GAIT_FORWARD or FIN_GAIT_BACKWARD (pitch phase + 180 deg) */
     float ramp_cycles;             /* ramp-in/out length in cycles; <= 0 selects 0.5 */
