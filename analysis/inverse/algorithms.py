@@ -1,0 +1,147 @@
+"""The three searches (GPS, Hooke-Jeeves, Monte Carlo), vectorised over many decisions and several starts each."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.inverse.problem import Evaluator
+from analysis.inverse.space import BACKWARD, FORWARD, project, sample_feasible
+
+
+@dataclass
+class Incumbents:
+    """Search points, K per decision: kinematics (B, K, 4), direction (B, K), loss, thrust, power (B, K)."""
+
+    kin: np.ndarray
+    direction: np.ndarray
+    loss: np.ndarray
+    thrust: np.ndarray
+    power: np.ndarray
+
+    def update(self, mask: np.ndarray, kin: np.ndarray, loss: np.ndarray, thrust: np.ndarray,
+               power: np.ndarray) -> None:
+        """Replace the points where `mask` (B, K) holds; the other arguments are flat over mask's True entries."""
+        self.kin[mask] = kin
+        self.loss[mask] = loss
+        self.thrust[mask] = thrust
+        self.power[mask] = power
+
+
+def coordinate_directions(n: int = 4) -> np.ndarray:
+    """The 2n positive spanning set +-e_i, (2n, n)."""
+    eye = np.eye(n)
+    return np.concatenate([eye, -eye])
+
+
+def poll(ev: Evaluator, inc: Incumbents, mesh: np.ndarray, active: np.ndarray, dirs: np.ndarray,
+         scale: np.ndarray) -> np.ndarray:
+    """One complete poll of every active point, all candidates in one batch; returns improved (B, K).
+
+    Candidates are x + mesh * d * s (mesh in step-size units), projected onto the feasible set; the best
+    candidate replaces its point when it lowers the loss.
+    """
+    b_idx, k_idx = np.nonzero(active)
+    n_dir = len(dirs)
+    base = inc.kin[b_idx, k_idx]
+    cand = project(base[:, None, :] + mesh[b_idx, k_idx][:, None, None] * dirs[None] * scale)
+    owner = np.repeat(b_idx, n_dir)
+    scored = ev(owner, cand.reshape(-1, 4), np.repeat(inc.direction[b_idx, k_idx], n_dir))
+    loss = scored.loss.reshape(-1, n_dir)
+    best = np.argmin(loss, axis=1)
+    rows = np.arange(len(b_idx))
+    better = loss[rows, best] < inc.loss[b_idx, k_idx]
+    improved = np.zeros_like(active)
+    improved[b_idx[better], k_idx[better]] = True
+    flat = (rows * n_dir + best)[better]
+    inc.update(improved, cand[rows, best][better], loss[rows, best][better], scored.thrust[flat], scored.power[flat])
+    return improved
+
+
+def pattern_search(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: np.ndarray, mesh_min: float,
+                   mesh_max: float, max_polls: int) -> None:
+    """Generalized pattern search polling (Torczon 1997): expand the mesh x2 on success, halve it on failure."""
+    dirs = coordinate_directions(inc.kin.shape[-1])
+    mesh = mesh_init.astype(float).copy()
+    active = mesh >= mesh_min
+    for _ in range(max_polls):
+        if not active.any():
+            break
+        improved = poll(ev, inc, mesh, active, dirs, scale)
+        mesh = np.where(active, np.where(improved, np.minimum(2.0 * mesh, mesh_max), 0.5 * mesh), mesh)
+        active = mesh >= mesh_min
+
+
+def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: float, mesh_min: float,
+                 max_iterations: int) -> None:
+    """Hooke & Jeeves (1961): coordinate-wise exploration, then a pattern move along the last success.
+
+    Each exploratory coordinate's two candidates (for every active point) are one batch, so an exploration costs
+    n model calls; the pattern point costs one more.
+    """
+    n = inc.kin.shape[-1]
+    mesh = np.full(inc.loss.shape, float(mesh_init))
+    base = Incumbents(inc.kin.copy(), inc.direction, inc.loss.copy(), inc.thrust.copy(), inc.power.copy())
+    from_pattern = np.zeros(inc.loss.shape, bool)
+    for _ in range(max_iterations):
+        active = mesh >= mesh_min
+        if not active.any():
+            break
+        for i in range(n):  # exploration around inc (the pattern point or the base)
+            poll(ev, inc, mesh, active, coordinate_directions(n)[[i, n + i]], scale)
+        success = active & (inc.loss < base.loss)
+        retreat = active & ~success & from_pattern
+        shrink = active & ~success & ~from_pattern
+        mesh[shrink] *= 0.5
+        _restore(inc, base, retreat)
+        if success.any():
+            step = inc.kin[success] - base.kin[success]
+            base.update(success, inc.kin[success], inc.loss[success], inc.thrust[success], inc.power[success])
+            _pattern_move(ev, inc, success, inc.kin[success] + step)
+        from_pattern = success
+
+
+def _restore(inc: Incumbents, base: Incumbents, mask: np.ndarray) -> None:
+    """Move the points in `mask` back to their base."""
+    inc.update(mask, base.kin[mask], base.loss[mask], base.thrust[mask], base.power[mask])
+
+
+def _pattern_move(ev: Evaluator, inc: Incumbents, mask: np.ndarray, target_kin: np.ndarray) -> None:
+    """Jump the points in `mask` to the (projected) pattern point, scoring it (one batch); HJ accepts it
+    unconditionally, the base keeps the best so far."""
+    b_idx, k_idx = np.nonzero(mask)
+    kin = project(target_kin)
+    scored = ev(b_idx, kin, inc.direction[mask])
+    inc.update(mask, kin, scored.loss, scored.thrust, scored.power)
+
+
+def monte_carlo(ev: Evaluator, inc: Incumbents, scale: np.ndarray, rng: np.random.Generator, n_global: int,
+                n_local: int, rounds: int, radius: float, shrink: float) -> None:
+    """Random search: n_global uniform feasible samples per point, then `rounds` Gaussian clouds of n_local around
+    the best so far, the radius (step-size units) shrinking by `shrink` each round. One batch per round."""
+    bsz, k = inc.loss.shape
+    owner = np.repeat(np.arange(bsz), k)
+    dirs = inc.direction.reshape(-1)
+    _take_best(ev, inc, owner, dirs, sample_feasible(rng, bsz * k * n_global).reshape(bsz * k, n_global, 4))
+    r = radius
+    for _ in range(rounds):
+        noise = rng.standard_normal((bsz * k, n_local, 4)) * r * scale
+        _take_best(ev, inc, owner, dirs, project(inc.kin.reshape(-1, 1, 4) + noise))
+        r *= shrink
+
+
+def _take_best(ev: Evaluator, inc: Incumbents, owner: np.ndarray, dirs: np.ndarray, cand: np.ndarray) -> None:
+    """Score candidate clouds (B*K, n, 4) in one batch and keep each point's best."""
+    n = cand.shape[1]
+    scored = ev(np.repeat(owner, n), cand.reshape(-1, 4), np.repeat(dirs, n))
+    loss = scored.loss.reshape(-1, n)
+    best = np.argmin(loss, axis=1)
+    rows = np.arange(len(best))
+    better = (loss[rows, best] < inc.loss.reshape(-1)).reshape(inc.loss.shape)
+    flat = (rows * n + best)[better.reshape(-1)]
+    inc.update(better, cand[rows, best][better.reshape(-1)], scored.loss[flat], scored.thrust[flat],
+               scored.power[flat])
+
+
+__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves", "monte_carlo", "pattern_search"]

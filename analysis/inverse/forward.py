@@ -1,0 +1,105 @@
+"""What the inverse search needs of a forward model (a Protocol), an exact analytic stand-in, and a loader."""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class ForwardModel(Protocol):
+    """A forward model: gaits (N, 5), columns GAIT_COLUMNS, -> (thrust_n, power_w), two (N,) arrays."""
+
+    def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted cycle-mean thrust (N) and power (W) of each gait."""
+        ...
+
+
+#: per-material scales of the analytic model (guesses shaped after DESIGN.md section 4: max thrust ~1.2 / 2.1 /
+#: 1.6 N, rigid fin the most power-hungry); they make the three "materials" differ, nothing more
+ANALYTIC_MATERIALS: dict[str, tuple[float, float, float]] = {
+    # material: (forward thrust gain N, backward thrust gain N, power gain W)
+    "rigid": (1.1, 0.85, 5.5),
+    "pdms-1-10": (1.9, 0.5, 5.0),
+    "pdms-1-20": (1.45, 0.45, 4.8),
+}
+
+
+@dataclass(frozen=True)
+class AnalyticModel:
+    """A smooth closed-form thrust/power model of a flapping fin, for tests and the brute-force reference.
+
+    Not physics: thrust ~ f^2 stroke^2 times a pitch bell (forward peak at 35 deg, backward at 30 deg) and an
+    offset factor favouring negative offsets; power ~ f^3 (stroke^2 + 0.6 pitch^2) plus a small baseline that
+    rises with frequency. Cheap and exact on any grid, so a search can be checked against a brute force.
+    """
+
+    material: str = "rigid"
+    name: str = field(default="analytic", compare=False)
+
+    def __post_init__(self) -> None:
+        if self.material not in ANALYTIC_MATERIALS:
+            known = sorted(ANALYTIC_MATERIALS)
+            raise ValueError(f"unknown material {self.material!r}; the analytic model knows {known}")
+
+    def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Thrust (N) and power (W) of each gait (N, 5)."""
+        g = np.atleast_2d(np.asarray(gaits, float))
+        f, s, p, o, d = g[:, 0], g[:, 1], g[:, 2], g[:, 3], g[:, 4]
+        k_fwd, k_bwd, k_pow = ANALYTIC_MATERIALS[self.material]
+        drive = (f / 2.0) ** 2 * (s / 40.0) ** 2
+        phase = np.pi * (o + 22.5) / 67.5
+        fwd = k_fwd * drive * np.sin(np.pi * np.minimum(p, 70.0) / 70.0) * (1.0 + 0.15 * np.cos(phase))
+        bwd = -k_bwd * drive * np.sin(np.pi * np.minimum(p, 60.0) / 60.0) * (1.0 - 0.1 * np.cos(phase))
+        thrust = np.where(d > 0.5, bwd, fwd)
+        amp = (s / 40.0) ** 2 + 0.6 * (p / 40.0) ** 2
+        power = 0.05 + 0.02 * f + k_pow * (f / 2.0) ** 3 * amp * (1.0 + 0.1 * np.sin(np.pi * o / 45.0))
+        power = power * np.where(d > 0.5, 1.05, 1.0)
+        return thrust, power
+
+    def size_bytes(self) -> int:
+        """Parameter memory: three floats."""
+        return 24
+
+
+class CountingModel:
+    """Wraps a forward model and counts its batch calls and the gaits it evaluated."""
+
+    def __init__(self, model: ForwardModel) -> None:
+        self.model = model
+        self.calls = 0
+        self.gaits = 0
+
+    def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forwarded to the wrapped model, counted."""
+        self.calls += 1
+        self.gaits += len(gaits)
+        return self.model.predict(gaits)
+
+
+def load_forward_model(spec: str, material: str) -> ForwardModel:
+    """'analytic' -> AnalyticModel(material); anything else is a models directory read by analysis.models.
+
+    The trained-model loader belongs to analysis.models (another module's job); it is looked up by name so this
+    module imports without torch.
+    """
+    if spec == "analytic":
+        return AnalyticModel(material)
+    try:
+        predict_mod = importlib.import_module("analysis.models.predict")
+    except ImportError as exc:
+        raise RuntimeError(
+            f"cannot load forward models from {spec!r}: analysis.models.predict is not available ({exc}); "
+            "use 'analytic' until trained models exist"
+        ) from None
+    for attr in ("load_forward_model", "load_model", "load"):
+        loader = getattr(predict_mod, attr, None)
+        if callable(loader):
+            model = loader(spec, material)
+            if not isinstance(model, ForwardModel):
+                raise TypeError(f"{predict_mod.__name__}.{attr} returned {type(model).__name__} without predict()")
+            return model
+    raise RuntimeError("analysis.models.predict has no loader (looked for load_forward_model, load_model, load)")

@@ -1,0 +1,176 @@
+"""One interface to the inverse search: Selector.select(current, target, weights) -> the next gait and its losses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.fom import efficiency_loss, tip_speed
+from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo, pattern_search
+from analysis.inverse.forward import ForwardModel
+from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
+from analysis.inverse.problem import Evaluator, Problems
+from analysis.inverse.space import BACKWARD, FORWARD, coarse_table, make_gaits, project
+
+ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Algorithm parameters (docs/inverse.md explains each). Mesh sizes are in step-size units (L_K units)."""
+
+    mesh_init: float = 0.5
+    mesh_min: float = 1e-2
+    mesh_max: float = 4.0
+    max_polls: int = 60
+    table_axes: tuple[int, int, int, int] = (6, 8, 8, 4)
+    table_starts: int = 2
+    hj_iterations: int = 40
+    mc_global: int = 96
+    mc_local: int = 24
+    mc_rounds: int = 16
+    mc_radius: float = 1.5
+    mc_shrink: float = 0.65
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """B decisions: gaits (B, 5), predicted thrust/power, L_T, L_K, L_P, L, L_eta (tip speed) (B,), and counts."""
+
+    gait: np.ndarray
+    thrust_n: np.ndarray
+    power_w: np.ndarray
+    loss_thrust: np.ndarray
+    loss_kinematic: np.ndarray
+    loss_power: np.ndarray
+    loss: np.ndarray
+    loss_eta: np.ndarray
+    evaluations: int
+    model_calls: int
+
+    def item(self, i: int, algorithm: str) -> SearchResult:
+        """Decision i as a SearchResult (evaluations shared out evenly over the batch)."""
+        n = len(self.loss)
+        return SearchResult(
+            self.gait[i].copy(), float(self.thrust_n[i]), float(self.power_w[i]), float(self.loss_thrust[i]),
+            float(self.loss_kinematic[i]), float(self.loss_power[i]), float(self.loss[i]), float(self.loss_eta[i]),
+            self.evaluations // n, self.model_calls, algorithm,
+        )
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """One decision: the next gait (5,), its predicted thrust (N) and power (W), the losses and the cost."""
+
+    gait: np.ndarray
+    thrust_n: float
+    power_w: float
+    loss_thrust: float
+    loss_kinematic: float
+    loss_power: float
+    loss: float
+    loss_eta: float
+    evaluations: int
+    model_calls: int
+    algorithm: str
+
+
+class Selector:
+    """The inverse model of one material: forward model + algorithm + step sizes, ready to decide every cycle.
+
+    For GPS the search step ranks a coarse feasible table whose predictions are computed once here (one batch);
+    a decision then polls from the best table points, the current gait and its direction twin.
+    """
+
+    def __init__(self, model: ForwardModel, algorithm: str = "gps", steps: StepSizes = DEFAULT_STEPS,
+                 config: SearchConfig | None = None, objective: str = "thrust") -> None:
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+        if objective not in ("thrust", "eta"):
+            raise ValueError(f"objective must be 'thrust' or 'eta', got {objective!r}")
+        self.model, self.algorithm, self.steps = model, algorithm, steps
+        self.config = config or SearchConfig()
+        self.objective = objective
+        self.table = self._build_table() if algorithm == "gps" else None
+
+    def _build_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Coarse table gaits (2M, 5) for both directions and their predicted thrust and power."""
+        kin = coarse_table(self.config.table_axes)
+        gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
+        thrust, power = self.model.predict(gaits)
+        return gaits, np.asarray(thrust, float), np.asarray(power, float)
+
+    def select(self, current: np.ndarray, target_n: float, weights: Weights, seed: int = 0) -> SearchResult:
+        """The next gait for one decision (seed feeds Monte Carlo only)."""
+        res = self.select_batch(np.asarray(current, float)[None], np.array([target_n]), weights.as_array()[None],
+                                seed)
+        return res.item(0, self.algorithm)
+
+    def select_batch(self, current: np.ndarray, target_n: np.ndarray, weights: np.ndarray,
+                     seed: int = 0) -> BatchResult:
+        """B independent decisions searched together (their candidates share the model batches).
+
+        `weights` (B, 3) rows must each satisfy Eq. weights1 (validate with Weights first).
+        """
+        cur = np.atleast_2d(np.asarray(current, float)).copy()
+        cur[:, :4] = project(cur[:, :4])
+        problems = Problems(cur, np.asarray(target_n, float), np.atleast_2d(weights), self.steps, self.objective)
+        ev = Evaluator(self.model, problems)
+        inc = self._starts(ev, problems)
+        self._run(ev, inc, np.random.default_rng(seed))
+        return _finish(problems, inc, ev)
+
+    def _starts(self, ev: Evaluator, problems: Problems) -> Incumbents:
+        """K starting points per decision: the current gait, its twin in the other direction, best table points."""
+        bsz = problems.size
+        kin = np.repeat(problems.current[:, None, :4], 2, axis=1)
+        direction = np.stack([problems.current[:, 4], 1.0 - problems.current[:, 4]], axis=1)
+        scored = ev(np.repeat(np.arange(bsz), 2), kin.reshape(-1, 4), direction.reshape(-1))
+        shape = (bsz, 2)
+        inc = Incumbents(kin, direction, scored.loss.reshape(shape), scored.thrust.reshape(shape),
+                         scored.power.reshape(shape))
+        return self._add_table_starts(ev, inc, problems) if self.table is not None else inc
+
+    def _add_table_starts(self, ev: Evaluator, inc: Incumbents, problems: Problems) -> Incumbents:
+        """Append the `table_starts` best table points of each direction (scored without a model call)."""
+        gaits, thrust, power = self.table  # type: ignore[misc]
+        bsz, m = problems.size, len(gaits)
+        owner = np.repeat(np.arange(bsz), m)
+        tiled = np.tile(gaits, (bsz, 1))
+        loss = ev.score(owner, tiled, np.tile(thrust, bsz), np.tile(power, bsz)).reshape(bsz, m)
+        half, k = m // 2, self.config.table_starts
+        picks = np.concatenate([np.argsort(loss[:, :half], axis=1)[:, :k],
+                                half + np.argsort(loss[:, half:], axis=1)[:, :k]], axis=1)
+        rows = np.arange(bsz)[:, None]
+        return Incumbents(
+            np.concatenate([inc.kin, gaits[picks, :4]], axis=1),
+            np.concatenate([inc.direction, gaits[picks, 4]], axis=1),
+            np.concatenate([inc.loss, loss[rows, picks]], axis=1),
+            np.concatenate([inc.thrust, thrust[picks]], axis=1),
+            np.concatenate([inc.power, power[picks]], axis=1),
+        )
+
+    def _run(self, ev: Evaluator, inc: Incumbents, rng: np.random.Generator) -> None:
+        """Run the chosen algorithm from the starting points."""
+        c, scale = self.config, self.steps.as_array()
+        if self.algorithm == "gps":
+            pattern_search(ev, inc, scale, np.full(inc.loss.shape, c.mesh_init), c.mesh_min, c.mesh_max, c.max_polls)
+        elif self.algorithm == "hooke-jeeves":
+            hooke_jeeves(ev, inc, scale, c.mesh_init, c.mesh_min, c.hj_iterations)
+        else:
+            monte_carlo(ev, inc, scale, rng, c.mc_global, c.mc_local, c.mc_rounds, c.mc_radius, c.mc_shrink)
+
+
+def _finish(problems: Problems, inc: Incumbents, ev: Evaluator) -> BatchResult:
+    """Best point per decision and its three losses (L_eta with the tip speed of Eq. fom4)."""
+    best = np.argmin(inc.loss, axis=1)
+    rows = np.arange(problems.size)
+    gait = make_gaits(inc.kin[rows, best], inc.direction[rows, best])
+    thrust, power = inc.thrust[rows, best], inc.power[rows, best]
+    l_eta = efficiency_loss(problems.target, thrust, power, tip_speed(gait[:, 1], gait[:, 0]))
+    return BatchResult(
+        gait, thrust, power, thrust_loss(problems.target, thrust), kinematic_loss(problems.current, gait,
+                                                                                  problems.steps),
+        power.copy(), inc.loss[rows, best], l_eta, ev.gaits, ev.calls,
+    )

@@ -1,0 +1,84 @@
+"""The inverse search's feasible set: gait limits, Eq. 1's attainable region, forward and backward gaits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # the shared definition (analysis/gait_space.py); the fallback below is the same rule
+    from analysis.gait_space import attainable
+except ImportError:  # pragma: no cover - only while gait_space is not in the tree
+
+    def attainable(frequency_hz, stroke_deg, pitch_deg):  # type: ignore[no-untyped-def]
+        """Eq. 1: stroke < 97 - 30 f and pitch < 75 - 26 f (amplitude 0 counts as inside)."""
+        f, s, p = (np.asarray(a, float) for a in (frequency_hz, stroke_deg, pitch_deg))
+        return (s >= 0) & (s < 97.0 - 30.0 * f) & (p >= 0) & (p < 75.0 - 26.0 * f)
+
+
+#: box limits of the four continuous kinematics, columns 0-3 of the gait array (docs/architecture.md):
+#: frequency (Hz), stroke amplitude (deg), pitch amplitude (deg), stroke-pitch offset (deg); the paper's table
+#: and interpolation grid span exactly these ranges
+LOWER = np.array([0.75, 0.0, 0.0, -22.5])
+UPPER = np.array([2.0, 55.0, 55.0, 45.0])
+#: how far inside Eq. 1's strict inequalities a projected gait is placed (deg)
+EDGE_MARGIN_DEG = 1e-6
+FORWARD, BACKWARD = 0, 1
+
+
+def stroke_limit(frequency_hz: np.ndarray) -> np.ndarray:
+    """Largest commanded stroke amplitude (deg) inside Eq. 1 and the box at this frequency."""
+    return np.minimum(UPPER[1], 97.0 - 30.0 * np.asarray(frequency_hz, float) - EDGE_MARGIN_DEG)
+
+
+def pitch_limit(frequency_hz: np.ndarray) -> np.ndarray:
+    """Largest commanded pitch amplitude (deg) inside Eq. 1 and the box at this frequency."""
+    return np.minimum(UPPER[2], 75.0 - 26.0 * np.asarray(frequency_hz, float) - EDGE_MARGIN_DEG)
+
+
+def project(kin: np.ndarray) -> np.ndarray:
+    """Project kinematics (..., 4) onto the feasible set: clip to the box, then clip the amplitudes to Eq. 1.
+
+    Clipping the amplitude at the frequency's limit keeps the frequency, so a poll step along +frequency at the
+    attainable edge slides along the edge (the stroke drops with it) instead of being rejected.
+    """
+    out = np.clip(kin, LOWER, UPPER)
+    out[..., 1] = np.minimum(out[..., 1], stroke_limit(out[..., 0]))
+    out[..., 2] = np.minimum(out[..., 2], pitch_limit(out[..., 0]))
+    return out
+
+
+def feasible(gaits: np.ndarray) -> np.ndarray:
+    """Whether each gait (N, 5) is inside the box, Eq. 1 and has direction 0 or 1."""
+    g = np.atleast_2d(gaits)
+    box = np.all((g[:, :4] >= LOWER - 1e-12) & (g[:, :4] <= UPPER + 1e-12), axis=1)
+    return box & attainable(g[:, 0], g[:, 1], g[:, 2]) & np.isin(g[:, 4], (FORWARD, BACKWARD))
+
+
+def make_gaits(kin: np.ndarray, direction: np.ndarray | int) -> np.ndarray:
+    """Gait array (N, 5) from kinematics (N, 4) and a direction (scalar or (N,))."""
+    kin = np.atleast_2d(kin)
+    d = np.broadcast_to(np.asarray(direction, float), (kin.shape[0],))
+    return np.column_stack([kin, d])
+
+
+def sample_feasible(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n kinematics (n, 4) drawn uniformly in the frequency, then uniformly below each amplitude limit."""
+    f = rng.uniform(LOWER[0], UPPER[0], n)
+    s = rng.uniform(0.0, 1.0, n) * stroke_limit(f)
+    p = rng.uniform(0.0, 1.0, n) * pitch_limit(f)
+    o = rng.uniform(LOWER[3], UPPER[3], n)
+    return np.column_stack([f, s, p, o])
+
+
+def coarse_table(per_axis: tuple[int, int, int, int] = (6, 8, 8, 4)) -> np.ndarray:
+    """Feasible kinematics (M, 4) on a coarse lattice: amplitudes as fractions of their limit at each frequency.
+
+    The GPS search step ranks these by loss using predictions computed once per model (no model call per decision).
+    """
+    nf, ns, npi, no = per_axis
+    f = np.linspace(LOWER[0], UPPER[0], nf)
+    frac_s = np.linspace(0.0, 1.0, ns)
+    frac_p = np.linspace(0.0, 1.0, npi)
+    o = np.linspace(LOWER[3], UPPER[3], no)
+    ff, ss, pp, oo = np.meshgrid(f, frac_s, frac_p, o, indexing="ij")
+    ff, ss, pp, oo = (a.ravel() for a in (ff, ss, pp, oo))
+    return np.column_stack([ff, ss * stroke_limit(ff), pp * pitch_limit(ff), oo])

@@ -1,0 +1,100 @@
+"""Every algorithm finds the analytic model's known optima, respects Eq. 1 and flaps backwards when asked to."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from analysis.inverse import ALGORITHMS, Selector, Weights
+from analysis.inverse.check import random_cases
+from analysis.inverse.forward import AnalyticModel, CountingModel
+from analysis.inverse.space import feasible, stroke_limit
+
+CURRENT = np.array([1.25, 30.0, 20.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module", params=ALGORITHMS)
+def selector(request, analytic) -> Selector:
+    return Selector(analytic, request.param)
+
+
+def test_pure_smoothness_keeps_the_current_gait(selector):
+    res = selector.select(CURRENT, 0.9, Weights(0.0, 1.0, 0.0))
+    assert res.gait == pytest.approx(CURRENT)
+    assert res.loss == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pure_power_finds_the_idle_gait(selector):
+    # power = 0.05 + 0.02 f + (amplitude terms >= 0): minimum 0.05 + 0.02 * 0.75 = 0.065 W at zero amplitudes
+    res = selector.select(CURRENT, 0.9, Weights(0.0, 0.0, 1.0))
+    assert res.power_w == pytest.approx(0.065, abs=2e-4)
+    assert res.gait[0] == pytest.approx(0.75, abs=0.01)
+
+
+def test_pure_thrust_meets_an_attainable_request(selector):
+    res = selector.select(CURRENT, 0.6, Weights(1.0, 0.0, 0.0))
+    assert abs(res.thrust_n - 0.6) < 2e-3
+
+
+@pytest.mark.parametrize("algorithm", [
+    "gps", "monte-carlo",
+    pytest.param("hooke-jeeves", marks=pytest.mark.xfail(
+        strict=True, reason="classic HJ stalls on Eq. 1's oblique stroke edge (needs a joint f/stroke move)")),
+])
+def test_an_unreachable_request_gets_the_maximum_thrust(algorithm, analytic):
+    # the maximum lies on Eq. 1's stroke edge: scan it finely (pitch and offset at their best for each f)
+    f = np.linspace(0.75, 2.0, 5001)
+    edge = np.column_stack([f, stroke_limit(f), np.minimum(35.0, 75.0 - 26.0 * f - 1e-6), np.full_like(f, -22.5),
+                            np.zeros_like(f)])
+    t_max = analytic.predict(edge)[0].max()
+    res = Selector(analytic, algorithm).select(CURRENT, 5.0, Weights(1.0, 0.0, 0.0))
+    assert res.thrust_n >= 0.995 * t_max
+
+
+def test_a_negative_request_picks_a_backward_gait(selector):
+    res = selector.select(CURRENT, -0.4, Weights(0.9, 0.05, 0.05))
+    assert res.gait[4] == 1.0
+    assert res.thrust_n < -0.3
+
+
+def test_the_attainable_region_is_never_left(selector):
+    cases = random_cases(11, 40)
+    gaits = np.array([selector.select(cases.current[i], cases.target[i], Weights(*cases.weights[i]), i).gait
+                      for i in range(40)])
+    assert feasible(gaits).all()
+
+
+def test_candidates_reach_the_model_in_batches(analytic):
+    counting = CountingModel(analytic)
+    sel = Selector(counting, "gps")
+    counting.calls = counting.gaits = 0
+    res = sel.select(CURRENT, 0.5, Weights(0.8, 0.0, 0.2))
+    assert res.model_calls == counting.calls
+    assert counting.gaits / counting.calls > 8  # several starts x 8 poll directions per call
+    assert res.evaluations == counting.gaits
+
+
+def test_batch_and_single_decisions_agree(analytic):
+    sel = Selector(analytic, "gps")
+    cases = random_cases(3, 6)
+    batch = sel.select_batch(cases.current, cases.target, cases.weights)
+    single = [sel.select(cases.current[i], cases.target[i], Weights(*cases.weights[i])).loss for i in range(6)]
+    assert batch.loss == pytest.approx(single, rel=1e-12)
+
+
+def test_monte_carlo_is_reproducible_from_its_seed(analytic):
+    sel = Selector(analytic, "monte-carlo")
+    a = sel.select(CURRENT, 0.5, Weights(0.8, 0.0, 0.2), seed=4)
+    b = sel.select(CURRENT, 0.5, Weights(0.8, 0.0, 0.2), seed=4)
+    assert a.gait == pytest.approx(b.gait)
+
+
+def test_unknown_algorithm_is_refused(analytic):
+    with pytest.raises(ValueError, match="gps"):
+        Selector(analytic, "simplex")
+
+
+def test_eta_objective_trades_thrust_error_against_power():
+    sel = Selector(AnalyticModel("rigid"), "gps", objective="eta")
+    res = sel.select(CURRENT, 0.5, Weights(1.0, 0.0, 0.0))
+    assert abs(res.thrust_n - 0.5) < 2e-3
