@@ -1,4 +1,7 @@
-"""Benchmark: the full default 864-gait campaign against sim://pdms-1-10?speed=max; prints the wall time."""
+"""Benchmark: the default 864-gait campaign against sim://pdms-1-10?speed=max; prints the wall time.
+
+Usage: bench_campaign.py [MAX_SAMPLE_LOSS] (default: the template's 0.001).
+"""
 
 from __future__ import annotations
 
@@ -16,6 +19,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
         subprocess.run([sys.executable, "-m", "bench", "campaign", "init", "c.toml"], cwd=cwd, check=True)
+        if len(sys.argv) > 1:  # e.g. 0.1 while fin-sim drops blocks around commands (see the bench report)
+            text = (cwd / "c.toml").read_text()
+            (cwd / "c.toml").write_text(text.replace("max_sample_loss = 0.001", f"max_sample_loss = {sys.argv[1]}"))
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "bench", "run", "c.toml", "--out", "d", "--yes",
                             "--device", "sim://pdms-1-10?seed=1&speed=max"], cwd=cwd, capture_output=True, text=True)

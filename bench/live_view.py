@@ -1,0 +1,132 @@
+"""Rerun live view: stroke, pitch (commanded and measured), forces, currents and power, batched with send_columns."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.calibration import Calibration, ChannelCal, nominal
+from bench.campaign import GaitStep
+from bench.session import Received
+from protocol.messages import SAMPLE_DTYPE, Samples
+
+FLUSH_SAMPLES = 250  #: samples buffered before one send_columns call (4 per second at 1 kHz)
+
+
+def has_display() -> bool:
+    """Whether a viewer window can be shown here."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or os.name == "nt"
+
+
+def series(samples: np.ndarray, cal: Calibration, tare: tuple[float, float, float] | None = None,
+           ) -> dict[str, np.ndarray]:
+    """Plot series in units from raw sample rows: entity path -> values."""
+    ch: dict[str, ChannelCal] = cal.channels
+
+    def u(name: str) -> np.ndarray:
+        return ch[name].to_units(samples[name])
+
+    force = {}
+    for axis, name, k in (("thrust", "load_x", 0), ("lift", "load_y", 1), ("side", "load_z", 2)):
+        zero = tare[k] if tare else ch[name].offset
+        force[axis] = (samples[name].astype(np.float64) - zero) * ch[name].gain
+    supply = u("supply")
+    i_s, i_p = u("stroke_current"), u("pitch_current")
+    return {
+        "stroke/commanded": samples["cmd_stroke"] / 100.0, "stroke/measured": u("stroke_pot"),
+        "pitch/commanded": samples["cmd_pitch"] / 100.0, "pitch/measured": u("pitch_pot"),
+        "force/thrust": force["thrust"], "force/lift": force["lift"], "force/side": force["side"],
+        "current/stroke": i_s, "current/pitch": i_p, "power": supply * (i_s + i_p),  # Eq. 2
+    }
+
+
+class LiveView:
+    """A runner observer: buffers SAMPLES and sends them to Rerun in columns on the `device_time` timeline."""
+
+    def __init__(self, rr: Any, calibration: Calibration) -> None:
+        self.rr, self.cal = rr, calibration
+        self._rows: list[np.ndarray] = []
+        self._times: list[np.ndarray] = []
+        self._n = 0
+        self._gait = ""
+
+    @classmethod
+    def for_run(cls, out_dir: Path, calibration: Calibration | None = None, app: str = "finbench") -> LiveView:
+        """Spawn a viewer when there is a display, else save OUT_DIR/live.rrd."""
+        import rerun as rr
+
+        rr.init(app)
+        if has_display():
+            rr.spawn()
+        else:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            rr.save(str(Path(out_dir) / "live.rrd"))
+        return cls(rr, calibration or nominal())
+
+    def __call__(self, step: GaitStep, r: Received) -> None:
+        m = r.message
+        if step.gait_id != self._gait:
+            self.flush()
+            self._gait = step.gait_id
+            self.rr.log("gait", self.rr.TextLog(step.gait_id), static=False)
+        if isinstance(m, Samples) and len(m.samples):
+            self._rows.append(m.samples)
+            self._times.append(m.t0_us + np.arange(len(m.samples), dtype=np.int64) * m.period_us)
+            self._n += len(m.samples)
+            if self._n >= FLUSH_SAMPLES:
+                self.flush()
+
+    def flush(self) -> None:
+        if not self._rows:
+            return
+        rows, t_us = np.concatenate(self._rows), np.concatenate(self._times)
+        self._rows, self._times, self._n = [], [], 0
+        send(self.rr, rows, t_us, self.cal)
+
+    def close(self) -> None:
+        self.flush()
+
+
+def send(rr: Any, rows: np.ndarray, t_us: np.ndarray, cal: Calibration,
+         tare: tuple[float, float, float] | None = None) -> None:
+    """One send_columns call per plotted series."""
+    times = rr.TimeColumn("device_time", duration=t_us.astype(np.float64) * 1e-6)
+    for path, values in series(rows, cal, tare).items():
+        rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
+
+
+def view_recording(path: Path, save: Path | None = None) -> Path | None:
+    """`finbench view FILE.mcap`: the recording's samples in units, in a viewer (or an .rrd when headless)."""
+    import json
+
+    import rerun as rr
+
+    from bench import recording
+    from bench.calibration import ChannelCal
+
+    rec = recording.read(path, with_raw=False)
+    doc = json.loads(rec.metadata.get("calibration", "{}"))
+    cal = nominal()
+    if "channels" in doc:
+        cal = Calibration({k: ChannelCal(**v) for k, v in doc["channels"].items()}, doc.get("source", "nominal"))
+    tare_msgs = rec.messages.get("/fin/tare", [])
+    tare = (tare_msgs[-1].offset_x, tare_msgs[-1].offset_y, tare_msgs[-1].offset_z) if tare_msgs else None
+    rr.init("finbench-view")
+    out = None
+    if save is not None or not has_display():
+        out = save or path.with_suffix(".rrd")
+        rr.save(str(out))
+    else:
+        rr.spawn()
+    rows = rec.samples.astype(SAMPLE_DTYPE)
+    period = 1e6 / float(rec.metadata.get("sample_rate_hz", 1000))
+    t_us = rec.sample_index.astype(np.float64) * period
+    send(rr, rows, t_us, cal, tare)
+    for e in rec.messages.get("/fin/events", []):
+        rr.set_time("device_time", duration=e.device_time_us * 1e-6)
+        rr.log("events", rr.TextLog(f"{e.kind} cycle {e.cycle}"))
+    rr.disconnect()
+    return out
