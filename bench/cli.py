@@ -23,6 +23,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "extract": ("analysis.cli_extract:extract", "Extract gait recordings into a Parquet dataset."),
     "dataset": ("analysis.cli_extract:dataset", "Inspect a dataset (dataset show)."),
     "calibrate": ("bench.cli_calibrate:calibrate", "Walk through sensor calibration and write a calibration file."),
+    "train": ("analysis.cli_models:train", "Train forward models (gait -> thrust, power) on a dataset."),
+    "evaluate": ("analysis.cli_models:evaluate", "Tabulate forward-model errors (test split, holdout) and runtime."),
+    "interpolate": ("analysis.cli_models:interpolate", "Predict the paper's dense gait grid to Parquet."),
 }
 
 

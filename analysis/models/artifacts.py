@@ -1,0 +1,160 @@
+"""Model files: weights (torch state_dict, loaded with weights_only=True, never pickled code) plus a checked JSON card.
+
+Layout: MODELS/<material>/<family>.pt and MODELS/<material>/<family>.json.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from analysis.gait_space import GAIT_COLUMNS
+from analysis.models import FAMILIES, build
+from analysis.models.base import ForwardNet
+from analysis.models.data import TARGETS, MaterialData
+
+FORMAT_VERSION = 1
+CARD_KIND = "finbench.forward_model"
+INPUT_SCHEMA: dict[str, Any] = {
+    "version": 1,
+    "columns": list(GAIT_COLUMNS),
+    "units": ["Hz", "deg", "deg", "deg", "0 forward / 1 backward"],
+    "values": "commanded",
+    "outputs": list(TARGETS),
+}
+
+
+class ModelLoadError(ValueError):
+    """A model that must not be used; the message names the file, the problem and the fix."""
+
+
+def software_version() -> str:
+    """The installed finbench version."""
+    try:
+        return importlib.metadata.version("finbench")
+    except importlib.metadata.PackageNotFoundError:
+        from bench import __version__
+
+        return __version__
+
+
+def model_paths(models_dir: Path | str, material: str, family: str) -> tuple[Path, Path]:
+    """(weights, card) paths of one model under MODELS."""
+    base = Path(models_dir) / material / family
+    return base.with_suffix(".pt"), base.with_suffix(".json")
+
+
+def find_cards(models_dir: Path | str) -> list[Path]:
+    """Every model card under MODELS, sorted by material and the paper's family order."""
+    cards = [p for p in Path(models_dir).glob("*/*.json") if p.stem in FAMILIES]
+    return sorted(cards, key=lambda p: (p.parent.name, FAMILIES.index(p.stem)))
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    with tmp.open("wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def make_card(model: ForwardNet, data: MaterialData, report: dict[str, Any], weights_name: str,
+              weights_sha256: str) -> dict[str, Any]:
+    """The JSON card of a trained model."""
+    return {
+        "kind": CARD_KIND,
+        "format_version": FORMAT_VERSION,
+        "family": model.family,
+        "material": data.material,
+        "input_schema": INPUT_SCHEMA,
+        "architecture": model.architecture(),
+        "normalisation": model.normalisation(),
+        "dataset": {
+            "path": str(data.root),
+            "checksum_sha256": data.checksum,
+            "format_version": data.meta.get("format_version"),
+            "gaits": len(data.gaits),
+            "directions": sorted(int(d) for d in data.gaits.direction.unique()),
+        },
+        "split": report["split"],
+        "training": {**report["settings"], "device": report["device"], **report["fit"]},
+        "metrics": report["metrics"],
+        "software_version": software_version(),
+        "torch_version": torch.__version__,
+        "weights": {"file": weights_name, "sha256": weights_sha256},
+    }
+
+
+def save_model(model: ForwardNet, data: MaterialData, report: dict[str, Any], models_dir: Path | str,
+               overwrite: bool = False) -> Path:
+    """Write the weights and the card (atomically, weights first); returns the card path."""
+    weights, card_path = model_paths(models_dir, data.material, model.family)
+    if not overwrite and (weights.exists() or card_path.exists()):
+        raise FileExistsError(f"{card_path}: a model is already there; pass --force to replace it")
+    weights.parent.mkdir(parents=True, exist_ok=True)
+    tmp = weights.with_name(f".{weights.name}.partial")
+    torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, tmp)
+    digest = _sha256(tmp)
+    os.replace(tmp, weights)
+    card = make_card(model, data, report, weights.name, digest)
+    _atomic_write(card_path, (json.dumps(card, indent=2) + "\n").encode())
+    return card_path
+
+
+def read_card(path: Path | str) -> dict[str, Any]:
+    """The card at `path` (a .json card or its .pt weights), checked for kind and format version."""
+    path = Path(path)
+    card_path = path.with_suffix(".json") if path.suffix == ".pt" else path
+    fix = "re-train it with `finbench train`"
+    try:
+        card = json.loads(card_path.read_text())
+    except FileNotFoundError:
+        raise ModelLoadError(f"{card_path}: model card not found; {fix}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelLoadError(f"{card_path}: not a model card ({exc}); {fix}") from None
+    if not isinstance(card, dict) or card.get("kind") != CARD_KIND:
+        raise ModelLoadError(f"{card_path}: not a finbench forward-model card; {fix}")
+    if card.get("format_version") != FORMAT_VERSION:
+        raise ModelLoadError(f"{card_path}: model format version {card.get('format_version')!r}, this finbench "
+                             f"({software_version()}) reads version {FORMAT_VERSION}; {fix}")
+    if card.get("family") not in FAMILIES:
+        raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r}; {fix}")
+    card["_path"] = str(card_path)
+    return card
+
+
+def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNet, dict[str, Any]]:
+    """Load a model (eval mode, CPU) after checking its card: material (if given), input schema, weights checksum."""
+    card = read_card(path)
+    card_path = Path(card["_path"])
+    if material is not None and card.get("material") != material:
+        raise ModelLoadError(f"{card_path}: model trained for material {card.get('material')!r}, not {material!r}; "
+                             f"use the model under MODELS/{material}/ or train one for {material!r}")
+    if card.get("input_schema") != INPUT_SCHEMA:
+        raise ModelLoadError(f"{card_path}: input schema {card.get('input_schema')} differs from this finbench's "
+                             f"{INPUT_SCHEMA}; re-train it with `finbench train`")
+    weights = card_path.with_name(str(card.get("weights", {}).get("file", "")))
+    if not weights.is_file():
+        raise ModelLoadError(f"{weights}: weights file missing; restore it or re-train with `finbench train`")
+    if _sha256(weights) != card["weights"].get("sha256"):
+        raise ModelLoadError(f"{weights}: weights corrupted (SHA-256 differs from its card {card_path.name}); "
+                             f"restore the file or re-train with `finbench train`")
+    try:
+        state = torch.load(weights, map_location="cpu", weights_only=True)
+        model = build(card["family"], **card.get("architecture", {}))
+        model.load_state_dict(state, strict=True)
+    except Exception as exc:  # any unreadable or mismatched weights is one clear error
+        raise ModelLoadError(f"{weights}: weights do not load into a {card['family']} model ({exc}); "
+                             f"re-train with `finbench train`") from None
+    return model.eval(), card

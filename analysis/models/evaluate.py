@@ -1,0 +1,136 @@
+"""The paper's model table: average error (N, W) and runtime per family and material on the test split and the holdout,
+with the noise floor (cycle-to-cycle standard deviation over the used cycles) beside every error."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.models.artifacts import find_cards, load_model
+from analysis.models.data import DatasetError, MaterialData, load_material
+from analysis.models.predict import ForwardModel
+from analysis.models.training import torch_threads
+
+SPLITS = ("test", "holdout")
+COLUMNS = ("material", "family", "split", "gaits", "thrust_mae_n", "thrust_noise_n", "thrust_vs_noise",
+           "power_mae_w", "power_noise_w", "power_vs_noise", "thrust_mae_truth_n", "power_mae_truth_w",
+           "latency_1_us", "batch_gaits_per_s", "note")
+
+
+def runtime(model: ForwardModel, x: np.ndarray, clock: Callable[[], float], reps: int = 50) -> tuple[float, float]:
+    """(median single-gait latency in microseconds, batched throughput in gaits/s on `x` tiled to 4096), one thread."""
+    one = np.ascontiguousarray(x[:1], dtype=np.float32)
+    batch = np.ascontiguousarray(np.resize(x.astype(np.float32), (4096, x.shape[1])))
+    with torch_threads(1):
+        model.predict(one)
+        times = []
+        for _ in range(reps):
+            t0 = clock()
+            model.predict(one)
+            times.append(clock() - t0)
+        model.predict(batch)
+        t0 = clock()
+        n = 3
+        for _ in range(n):
+            model.predict(batch)
+        per_s = n * len(batch) / max(clock() - t0, 1e-12)
+    return float(np.median(times) * 1e6), float(per_s)
+
+
+def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: Callable[[], float]) -> list[dict]:
+    t = card["training"]
+    split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"])
+    held = data.split(True, t["test_fraction"], t["val_fraction"], t["split_seed"]).holdout
+    same = card["dataset"]["checksum_sha256"] == data.checksum
+    pred = model.predict(data.x.astype(np.float32)).astype(np.float64)
+    err = np.abs(pred - data.y)
+    truth = None
+    if {"truth_thrust_n", "truth_power_w"} <= set(data.gaits.columns):
+        truth = np.abs(pred - data.gaits[["truth_thrust_n", "truth_power_w"]].to_numpy(np.float64))
+    lat, thr = runtime(model, data.x, clock)
+    rows = []
+    for name in SPLITS:
+        m = held if name == "holdout" else split.test
+        note = [] if same else ["dataset differs from the training dataset"]
+        if name == "holdout" and not t["holdout"]:
+            note.append("holdout was in training")
+        e, noise = err[m].mean(axis=0), data.noise[m].mean(axis=0)
+        rows.append({
+            "material": data.material, "family": card["family"], "split": name, "gaits": int(m.sum()),
+            "thrust_mae_n": e[0], "thrust_noise_n": noise[0], "thrust_vs_noise": e[0] / noise[0],
+            "power_mae_w": e[1], "power_noise_w": noise[1], "power_vs_noise": e[1] / noise[1],
+            "thrust_mae_truth_n": truth[m, 0].mean() if truth is not None else np.nan,
+            "power_mae_truth_w": truth[m, 1].mean() if truth is not None else np.nan,
+            "latency_1_us": lat, "batch_gaits_per_s": thr, "note": "; ".join(note),
+        })
+    return rows
+
+
+def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[], float],
+             families: tuple[str, ...] | None = None) -> pd.DataFrame:
+    """One row per (material, family, split) for every model under MODELS whose material the dataset holds."""
+    cards = find_cards(models_dir)
+    if not cards:
+        raise DatasetError(f"{models_dir}: no model cards (MATERIAL/FAMILY.json); train with `finbench train`")
+    rows: list[dict] = []
+    cache: dict[str, MaterialData] = {}
+    for path in cards:
+        net, card = load_model(path)
+        if families and card["family"] not in families:
+            continue
+        material = card["material"]
+        if material not in cache:
+            try:
+                cache[material] = load_material(dataset_dir, material)
+            except DatasetError:
+                continue
+        rows += _rows(ForwardModel(net, card), card, cache[material], clock)
+    if not rows:
+        raise DatasetError(f"{dataset_dir}: holds none of the materials of the models under {models_dir}")
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _fmt(v: Any, col: str) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (int, np.integer)):
+        return str(v)
+    if v != v:  # NaN
+        return "-"
+    if col.endswith("_per_s"):
+        return f"{v:,.0f}"
+    if col.startswith("latency"):
+        return f"{v:.0f}"
+    if col.endswith("_vs_noise"):
+        return f"{v:.2f}x"
+    return f"{v:.4f}"
+
+
+def to_text(table: pd.DataFrame) -> str:
+    """Fixed-width table for the terminal."""
+    cells = [[_fmt(v, c) for c, v in row.items()] for _, row in table.iterrows()]
+    widths = [max(len(c), *(len(r[i]) for r in cells)) if cells else len(c) for i, c in enumerate(table.columns)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(table.columns, widths, strict=True))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in cells]
+    return "\n".join(lines)
+
+
+def to_markdown(table: pd.DataFrame) -> str:
+    """GitHub Markdown table."""
+    head = "| " + " | ".join(table.columns) + " |"
+    sep = "|" + "|".join("---" for _ in table.columns) + "|"
+    body = ["| " + " | ".join(_fmt(v, c) for c, v in row.items()) + " |" for _, row in table.iterrows()]
+    return "\n".join([head, sep, *body]) + "\n"
+
+
+def ranking(table: pd.DataFrame, split: str = "holdout") -> list[str]:
+    """Families ordered by mean thrust error on `split` over the materials (best first)."""
+    sub = table[table.split == split]
+    return list(sub.groupby("family")["thrust_mae_n"].mean().sort_values().index)
+
+
+__all__ = ["evaluate", "ranking", "runtime", "to_markdown", "to_text"]

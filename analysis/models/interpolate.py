@@ -1,0 +1,50 @@
+"""The paper's dense interpolation grid (448,448 gaits per material and direction; the paper says 435,600) predicted
+by one family, with the figure of merit and the attainable flag, written as Parquet."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.fom import figure_of_merit, tip_speed
+from analysis.gait_space import dense_grid
+from analysis.models.artifacts import ModelLoadError, find_cards
+from analysis.models.predict import ForwardModel, gaits_array
+
+
+def predict_grid(model: ForwardModel, directions: tuple[int, ...] = (0,)) -> pd.DataFrame:
+    """The dense grid for `model`'s material: gait columns, attainable, thrust_n, power_w, figure_of_merit
+    (Eq. fom1, v = 1 m/s) and figure_of_merit_tip (Eq. fom4, v = mean tip speed)."""
+    grid = pd.concat([dense_grid(d) for d in directions], ignore_index=True)
+    pred = model.predict(gaits_array(grid))
+    grid["thrust_n"] = pred[:, 0]
+    grid["power_w"] = pred[:, 1]
+    grid["figure_of_merit"] = figure_of_merit(grid.thrust_n, grid.power_w).astype(np.float32)
+    v = tip_speed(grid.stroke_amplitude_deg, grid.frequency_hz)
+    grid["figure_of_merit_tip"] = figure_of_merit(grid.thrust_n, grid.power_w, v).astype(np.float32)
+    grid.insert(0, "family", model.family)
+    grid.insert(0, "material", model.material)
+    return grid
+
+
+def interpolate(models_dir: Path | str, family: str = "lstm", materials: tuple[str, ...] | None = None,
+                directions: tuple[int, ...] = (0,)) -> pd.DataFrame:
+    """The grid for every material under MODELS (or those named) with `family`'s model."""
+    cards = [p for p in find_cards(models_dir) if p.stem == family and (not materials or p.parent.name in materials)]
+    if not cards:
+        raise ModelLoadError(f"{models_dir}: no {family} model{' for ' + ', '.join(materials) if materials else ''}; "
+                             f"train one with `finbench train DATASET --family {family}`")
+    return pd.concat([predict_grid(ForwardModel.load(p), directions) for p in cards], ignore_index=True)
+
+
+def write_parquet(table: pd.DataFrame, out: Path | str) -> Path:
+    """Write atomically (a partial file renamed into place), so a failure never leaves a half grid behind."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.partial")
+    table.to_parquet(tmp, index=False)
+    os.replace(tmp, out)
+    return out
