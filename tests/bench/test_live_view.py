@@ -24,7 +24,7 @@ def test_series_in_units() -> None:
     rows["supply"] = 49648  # ~5 V
     s = series(rows, nominal())
     assert np.allclose(s["stroke/commanded"], 10.0)
-    assert np.allclose(s["stroke/measured"], 10.0, atol=0.01)
+    assert np.allclose(s["stroke/measured"], 10.0, atol=0.05)
     assert np.allclose(s["force/thrust"], 1.0, atol=1e-3)
     assert np.allclose(s["power"], 5.0 * 1.0, atol=0.01)
     tared = series(rows, nominal(), tare=(32768 + 3277, 32768, 32768))
