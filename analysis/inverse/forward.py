@@ -80,26 +80,33 @@ class CountingModel:
         return self.model.predict(gaits)
 
 
-def load_forward_model(spec: str, material: str) -> ForwardModel:
-    """'analytic' -> AnalyticModel(material); anything else is a models directory read by analysis.models.
+class TorchForward:
+    """Adapter: analysis.models.predict.ForwardModel ((N, 2) float32 out) -> this Protocol (two float64 arrays)."""
 
-    The trained-model loader belongs to analysis.models (another module's job); it is looked up by name so this
-    module imports without torch.
-    """
+    def __init__(self, loaded: object) -> None:
+        self.loaded = loaded
+        self.name = f"{getattr(loaded, 'family', 'torch')}"
+
+    def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Thrust (N) and power (W) of each gait (N, 5)."""
+        out = np.asarray(self.loaded.predict(np.atleast_2d(gaits)), float)  # type: ignore[attr-defined]
+        return out[:, 0], out[:, 1]
+
+    def size_bytes(self) -> int:
+        """Bytes of parameters and buffers of the wrapped torch module."""
+        net = self.loaded.net  # type: ignore[attr-defined]
+        tensors = list(net.parameters()) + list(net.buffers())
+        return int(sum(t.numel() * t.element_size() for t in tensors))
+
+
+def load_forward_model(spec: str, material: str, family: str = "dnn") -> ForwardModel:
+    """'analytic' -> AnalyticModel(material); otherwise `spec` is a MODELS directory (or a model card) read by
+    analysis.models.predict (imported here only, so the analytic path never imports torch)."""
     if spec == "analytic":
         return AnalyticModel(material)
     try:
         predict_mod = importlib.import_module("analysis.models.predict")
     except ImportError as exc:
-        raise RuntimeError(
-            f"cannot load forward models from {spec!r}: analysis.models.predict is not available ({exc}); "
-            "use 'analytic' until trained models exist"
-        ) from None
-    for attr in ("load_forward_model", "load_model", "load"):
-        loader = getattr(predict_mod, attr, None)
-        if callable(loader):
-            model = loader(spec, material)
-            if not isinstance(model, ForwardModel):
-                raise TypeError(f"{predict_mod.__name__}.{attr} returned {type(model).__name__} without predict()")
-            return model
-    raise RuntimeError("analysis.models.predict has no loader (looked for load_forward_model, load_model, load)")
+        raise RuntimeError(f"cannot load forward models from {spec!r}: analysis.models.predict is not "
+                           f"available ({exc}); use 'analytic'") from None
+    return TorchForward(predict_mod.ForwardModel.load(spec, material, family))

@@ -1,0 +1,81 @@
+"""Missions (speed or position profiles) and the cascaded position/speed controller giving a thrust per cycle."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.closed_loop.vehicle import VehicleParams, VehicleState
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A piecewise-linear reference in time: kind 'speed' (m/s) or 'position' (m), knots (t_s, value)."""
+
+    kind: str
+    times_s: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("speed", "position"):
+            raise ValueError(f"mission kind must be 'speed' or 'position', got {self.kind!r}")
+        if len(self.times_s) != len(self.values) or not self.times_s:
+            raise ValueError("a mission needs as many times as values, at least one")
+        if any(b <= a for a, b in zip(self.times_s, self.times_s[1:], strict=False)):
+            raise ValueError(f"mission times must increase, got {self.times_s}")
+
+    @classmethod
+    def parse(cls, text: str) -> Mission:
+        """'speed:0.2' (constant) or 'position:0:0,30:2,60:2' (t:value knots)."""
+        kind, _, rest = text.partition(":")
+        try:
+            if ":" not in rest:
+                return cls(kind, (0.0,), (float(rest),))
+            knots = [tuple(float(v) for v in k.split(":")) for k in rest.split(",")]
+            return cls(kind, tuple(k[0] for k in knots), tuple(k[1] for k in knots))
+        except (ValueError, IndexError):
+            raise ValueError(f"mission must look like 'speed:0.2' or 'position:0:0,30:2', got {text!r}") from None
+
+    def reference(self, t_s: float) -> tuple[float, float]:
+        """(value, slope) of the reference at t (held constant outside the knots)."""
+        t, v = np.asarray(self.times_s), np.asarray(self.values)
+        value = float(np.interp(t_s, t, v))
+        i = int(np.searchsorted(t, t_s, side="right"))
+        slope = 0.0 if i == 0 or i == len(t) else float((v[i] - v[i - 1]) / (t[i] - t[i - 1]))
+        return value, slope
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Speed-loop bandwidth (1/s), position-loop gain (1/s), speed limit of the position loop (m/s), thrust limit.
+
+    Guesses: a speed-loop time constant of 1 s is a few flap cycles; the position loop is 3-4x slower.
+    """
+
+    speed_bandwidth_per_s: float = 1.0
+    position_gain_per_s: float = 0.3
+    max_speed_m_s: float = 0.4
+    max_thrust_n: float = 1.2
+
+
+DEFAULT_GAINS = ControllerGains()
+
+
+def thrust_request(mission: Mission, state: VehicleState, vehicle: VehicleParams,
+                   gains: ControllerGains | None = None) -> float:
+    """Per-fin thrust request (N) for the next cycle: drag and inertia feed-forward plus speed feedback.
+
+    A position mission wraps a proportional position loop around the speed loop.
+    """
+    gains = gains or DEFAULT_GAINS
+    ref, slope = mission.reference(state.t_s)
+    if mission.kind == "position":
+        v_ref = float(np.clip(slope + gains.position_gain_per_s * (ref - state.position_m),
+                              -gains.max_speed_m_s, gains.max_speed_m_s))
+        a_ref = 0.0
+    else:
+        v_ref, a_ref = ref, slope
+    m = vehicle.effective_mass_kg
+    force = vehicle.drag_n(v_ref) + m * a_ref + m * gains.speed_bandwidth_per_s * (v_ref - state.speed_m_s)
+    return float(np.clip(force / vehicle.n_fins, -gains.max_thrust_n, gains.max_thrust_n))
