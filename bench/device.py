@@ -1,11 +1,13 @@
 """Device client over a byte link: HELLO/INFO, commands with ACK/NACK, heartbeats, and the incoming frame stream.
 
-Single-threaded on purpose: frames are read only while the caller asks for them (next_frame, frames, request), and a
-HEARTBEAT goes out after every SAMPLES block read, plus one whenever none went out for `heartbeat_s` of wall time.
+Single-threaded on purpose: frames are read only while the caller asks for them (next_frame, frames, request), and
+one HEARTBEAT goes out for every SAMPLES block the caller has *consumed* (taken from next_frame), written before the
+next command or read so the byte order is fixed by the script, not by how reads happen to split.
 Against fin-sim in lockstep this is the pacing contract (firmware/README.md): the simulation runs a few blocks ahead
-of the heartbeats it has received, so a host that stops reading stops the simulation (backpressure), a host that
-goes away trips the watchdog in simulated time, and a command sent between two heartbeats is applied at the same
-simulated time at any speed.
+of the heartbeats it has received and applies commands only at those points, so a host that stops consuming stops
+the simulation (backpressure), a host that goes away trips the watchdog in simulated time, and a scripted session
+gives the same bytes at any speed. A wall-clock keep-alive (`heartbeat_s`, on by default for real ports, off for
+sim:// where it would make timing depend on the wall clock) feeds the watchdog while the caller waits.
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ class Device:
         self.decoder = FrameDecoder()
         self.info: Info | None = None
         self.heartbeats_sent = 0
+        self._owed = 0  # heartbeats for consumed SAMPLES blocks, not yet written
         self._inbox: deque[Frame] = deque()
         self._t0 = clock()
         self._last_hb = clock()
@@ -78,6 +81,8 @@ class Device:
     @classmethod
     def open(cls, url: str, connect: bool = True, **kwargs: Any) -> Device:
         """Opens the link a URL names (bench.transport) and, by default, says HELLO."""
+        if url.startswith("sim://"):
+            kwargs.setdefault("heartbeat_s", None)
         dev = cls(open_link(url), **kwargs)
         if connect:
             try:
@@ -99,22 +104,42 @@ class Device:
     # ---------------------------------------------------------------- sending
 
     def send(self, message: Any) -> int:
-        """Frames and writes a message; returns its sequence number."""
+        """Frames and writes a message (after the heartbeats owed); returns its sequence number."""
+        data = self._owed_heartbeats()
         seq = self.encoder.seq
-        self.link.write(self.encoder.encode(message))
+        self.link.write(data + self.encoder.encode(message))
         return seq
 
-    def heartbeat(self, count: int = 1) -> None:
-        """Feeds the watchdog (and extends fin-sim's lockstep lease by one block per heartbeat); one write."""
-        ms = int((self.clock() - self._t0) * 1000) & 0xFFFFFFFF
-        self.link.write(b"".join(self.encoder.encode(Heartbeat(host_time_ms=ms)) for _ in range(count)))
-        self.heartbeats_sent += count
+    def heartbeat(self) -> None:
+        """Feeds the watchdog now (and, against fin-sim, lets the simulation run one block further)."""
+        self.send(Heartbeat(host_time_ms=self._host_ms()))
+        self.heartbeats_sent += 1
+
+    def _host_ms(self) -> int:
         self._last_hb = self.clock()
+        return int((self._last_hb - self._t0) * 1000) & 0xFFFFFFFF
+
+    def _owed_heartbeats(self) -> bytes:
+        if not self._owed:
+            return b""
+        ms = self._host_ms()
+        data = b"".join(self.encoder.encode(Heartbeat(host_time_ms=ms)) for _ in range(self._owed))
+        self.heartbeats_sent += self._owed
+        self._owed = 0
+        return data
+
+    def _consumed(self, frame: Frame) -> Frame:
+        if isinstance(frame.message, Samples):
+            self._owed += 1
+        return frame
 
     # ---------------------------------------------------------------- receiving
 
     def _pump(self) -> list[Frame]:
         """Reads what arrives within read_timeout_s; one heartbeat per SAMPLES block, and one on the wall timer."""
+        owed = self._owed_heartbeats()
+        if owed:
+            self.link.write(owed)
         if self.link.timeout != self.read_timeout_s:  # pyserial reconfigures the port on every change
             self.link.timeout = self.read_timeout_s
         data = self.link.read(max(1, self.link.in_waiting))
@@ -122,10 +147,7 @@ class Device:
         if data and more:
             data += self.link.read(more)
         frames = self.decoder.feed(data) if data else []
-        blocks = sum(isinstance(f.message, Samples) for f in frames)
-        if blocks:
-            self.heartbeat(blocks)
-        elif self.heartbeat_s is not None and self.clock() - self._last_hb >= self.heartbeat_s:
+        if self.heartbeat_s is not None and self.clock() - self._last_hb >= self.heartbeat_s:
             self.heartbeat()
         return frames
 
@@ -137,7 +159,7 @@ class Device:
             if left <= 0:
                 return None
             self._inbox.extend(self._pump())
-        return self._inbox.popleft()
+        return self._consumed(self._inbox.popleft())
 
     def frames(self, timeout: float = 1.0) -> Iterator[Frame]:
         """Frames as they come, until none arrives for `timeout` seconds."""
@@ -204,3 +226,9 @@ class Device:
     def stats(self) -> dict[str, int]:
         """Link error counters (framing, length, crc, unknown_type, sequence_gap), frames and heartbeats."""
         return {**self.decoder.summary(), "heartbeats_sent": self.heartbeats_sent, "queued": len(self._inbox)}
+
+    def flush(self) -> None:
+        """Writes the heartbeats owed for consumed blocks now (they otherwise go with the next command or read)."""
+        owed = self._owed_heartbeats()
+        if owed:
+            self.link.write(owed)

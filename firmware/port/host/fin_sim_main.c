@@ -134,23 +134,41 @@ static int window_blocks(const sim_opts_t *o, const fin_device_info_t *info)
     return n < 1u ? 1 : (n > 64u ? 64 : (int)n);
 }
 
-/* Waits (up to grace_ms; -1 forever) until the input holds a complete frame of `type` (0: any) and releases
-   the input up to it. */
-static int wait_release(host_link_t *l, uint8_t type, int grace_ms)
+/* Waits (up to grace_ms; -1 forever) for the next complete frame and releases the input up to it.
+   Returns its type (0: one the core will NACK), or -1 when none came in time or the host closed. */
+static int wait_frame(host_link_t *l, int grace_ms)
 {
     struct timespec t0;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (;;) {
-        if (host_link_release_next(l, type)) return 1;
+        int type = host_link_release_next(l);
+        if (type >= 0) return type;
         int left = -1;
         if (grace_ms >= 0) {
             struct timespec t;
             clock_gettime(CLOCK_MONOTONIC, &t);
             long ms = (t.tv_sec - t0.tv_sec) * 1000 + (t.tv_nsec - t0.tv_nsec) / 1000000;
-            if (ms >= grace_ms) return 0;
+            if (ms >= grace_ms) return -1;
             left = grace_ms - (int)ms;
         }
-        if (host_link_pull(l, left) < 0) return 0;
+        if (host_link_pull(l, left) < 0) return -1;
+    }
+}
+
+/* A horizon point: simulated time stands still while the host's frames are applied one by one (each command is
+   answered at this very time) until a HEARTBEAT lets time advance by one more block. Before a session
+   (no HELLO yet) it waits forever; in a session at most grace_ms for each frame. Returns 0 when the host went
+   quiet (the caller then runs on freely), 1 otherwise. */
+static int horizon(fin_device_t *dev, host_link_t *l, bool session, int grace_ms)
+{
+    for (;;) {
+        int type = wait_frame(l, session ? grace_ms : -1);
+        if (type < 0) return 0;
+        if (type == FIN_MSG_HEARTBEAT) return 1;
+        fin_device_poll(dev); /* same simulated time: handles the frame, sends its answer */
+        fin_device_info_t info;
+        fin_device_get_info(dev, &info);
+        if (!session && info.session) return 1;
     }
 }
 
@@ -199,9 +217,15 @@ int main(int argc, char **argv)
         fin_device_get_info(&dev, &info);
         if (g_sim.t_us % dev.control_period_us == 0) host_truth_step(&truth, &dev, &info, &g_sim.plant);
         if (!info.session) {
-            wait_release(&g_sim.link, 0, -1); /* before a session: time stands still until the host speaks */
-        } else {
-            if (!had_session) credit = window_blocks(&o, &info);
+            horizon(&dev, &g_sim.link, false, o.grace_ms); /* before a session, time stands still */
+            fin_device_get_info(&dev, &info);
+        }
+        if (info.session && !had_session) { /* a session opened: a fresh lockstep window */
+            lockstep = true;
+            credit = window_blocks(&o, &info);
+            blocks_seen = info.blocks_sent;
+        }
+        if (info.session) {
             credit -= (int)(info.blocks_sent - blocks_seen);
             if (!lockstep && info.heartbeats != hb_seen) { /* the host is back: lockstep again */
                 lockstep = true;
@@ -209,9 +233,10 @@ int main(int argc, char **argv)
             }
             if (g_sim.link.write_stalled) lockstep = false;
             while (lockstep && credit <= 0) {
-                if (wait_release(&g_sim.link, FIN_MSG_HEARTBEAT, o.grace_ms)) credit++;
+                if (horizon(&dev, &g_sim.link, true, o.grace_ms)) credit++;
                 else lockstep = false;
             }
+            fin_device_get_info(&dev, &info);
             if (!lockstep) {
                 host_link_pull(&g_sim.link, 0);
                 host_link_release_all(&g_sim.link);

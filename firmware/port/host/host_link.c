@@ -76,19 +76,18 @@ int host_link_pull(host_link_t *l, int timeout_ms)
     return 0;
 }
 
-bool host_link_release_next(host_link_t *l, uint8_t type)
+int host_link_release_next(host_link_t *l)
 {
     while (l->scanned < l->in_len) {
         fin_msg_t msg;
         uint8_t seq;
         fin_status_t st = fin_frame_decoder_feed(&l->scanner, l->in[l->scanned++], &msg, &seq);
-        bool frame = st == FIN_OK || st == FIN_ERR_TYPE || st == FIN_ERR_LENGTH;
-        if (frame && (type == 0 || (st == FIN_OK && msg.type == type))) {
+        if (st == FIN_OK || st == FIN_ERR_TYPE || st == FIN_ERR_LENGTH) {
             l->released = l->scanned;
-            return true;
+            return st == FIN_OK ? msg.type : 0;
         }
     }
-    return false;
+    return -1;
 }
 
 void host_link_release_all(host_link_t *l)

@@ -32,9 +32,9 @@ void host_link_close(host_link_t *l);
 /* Reads what the host sent so far (waiting up to timeout_ms, 0 = no wait, -1 = forever). Returns bytes read,
    0 on timeout, -1 when the host closed. */
 int host_link_pull(host_link_t *l, int timeout_ms);
-/* Scans unscanned input for the end of the next frame (of `type`, or any type if type == 0) and releases input up
-   to it. Returns true when one was found. */
-bool host_link_release_next(host_link_t *l, uint8_t type);
+/* Scans unscanned input for the end of the next frame and releases input up to it. Returns its type (0 for a frame
+   the core will NACK as unknown or malformed), or -1 when no complete frame is there yet. */
+int host_link_release_next(host_link_t *l);
 /* Releases all input read so far (free running), keeping the scanner in step. */
 void host_link_release_all(host_link_t *l);
 /* fin_port_t serial callbacks (ctx is the host_link_t). */
