@@ -214,7 +214,7 @@ class Device:
 
     def _wait_reply(self, match: Callable[[Any], bool], what: str, timeout: float | None) -> Any:
         deadline = self.clock() + (self.reply_timeout_s if timeout is None else timeout)
-        while (left := deadline - self.clock()) > 0:
+        while self.clock() < deadline:
             frames = self._pump()
             for i, f in enumerate(frames):
                 if match(f.message):

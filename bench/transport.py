@@ -89,36 +89,31 @@ class SerialLink:
         self._ser.close()
 
 
-class SimLink(SerialLink):
-    """fin-sim started as a child process; its pseudo-terminal opened with pyserial. close() stops the process."""
+class SimProcess:
+    """A running fin-sim: started with a material and sim:// options, its pseudo-terminal path in `port`."""
 
-    def __init__(self, url: str, material: str, options: dict[str, str]) -> None:
+    def __init__(self, material: str, options: dict[str, str] | None = None) -> None:
         exe = fin_sim_path()
         if not exe.exists():
             raise TransportError(f"{exe} not found: run `make -C firmware host` (or set FINBENCH_FIN_SIM)")
         args = [str(exe), "--material", material, "--materials-dir", str(MATERIALS_DIR)]
-        for key, value in options.items():
+        for key, value in (options or {}).items():
             args += [SIM_OPTIONS[key], value]
         self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        port = self._read_port_line()
-        try:
-            super().__init__(url, port)
-        except TransportError:
-            self._stop()
-            raise
-        self.port = port
+        self.port = self._read_port_line()
 
     def _read_port_line(self) -> str:
         assert self.process.stdout is not None
         ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
         line = self.process.stdout.readline() if ready else ""
         if not line.startswith("PORT "):
-            self._stop()
+            self.stop()
             err = (self.process.stderr.read() if self.process.stderr else "").strip()
             raise TransportError(f"fin-sim did not start: {err or line.strip() or 'no PORT line within 10 s'}")
         return line.split(None, 1)[1].strip()
 
-    def _stop(self) -> None:
+    def stop(self) -> None:
+        """Terminates fin-sim (kills it if it does not exit within 5 s)."""
         if self.process.poll() is None:
             self.process.terminate()
             try:
@@ -130,11 +125,25 @@ class SimLink(SerialLink):
             if stream:
                 stream.close()
 
+
+class SimLink(SerialLink):
+    """fin-sim started as a child process; its pseudo-terminal opened with pyserial. close() stops the process."""
+
+    def __init__(self, url: str, material: str, options: dict[str, str]) -> None:
+        self.sim = SimProcess(material, options)
+        self.process = self.sim.process
+        self.port = self.sim.port
+        try:
+            super().__init__(url, self.port)
+        except TransportError:
+            self.sim.stop()
+            raise
+
     def close(self) -> None:
         try:
             super().close()
         finally:
-            self._stop()
+            self.sim.stop()
 
 
 def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:

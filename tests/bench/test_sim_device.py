@@ -79,6 +79,10 @@ def is_event(kind: int):
     return lambda m: isinstance(m, Event) and m.kind == kind
 
 
+def is_boundary(cycle: int):
+    return lambda m: isinstance(m, Event) and m.kind == EventKind.CYCLE_BOUNDARY and m.cycle == cycle
+
+
 def blocks_after(stream: Stream, index: int) -> np.ndarray:
     s = stream.samples()
     first = stream.blocks[0].first_index
@@ -138,7 +142,7 @@ def stroke_span_deg(samples: np.ndarray) -> float:
 def test_stop_ramps_out_and_rests(dev):
     dev.request(gait(cycles=100))
     dev.request(Start())
-    s = read(dev, Stream(), until=lambda m: isinstance(m, Event) and m.kind == EventKind.CYCLE_BOUNDARY and m.cycle == 2)
+    s = read(dev, Stream(), until=is_boundary(2))
     dev.request(Stop())
     read(dev, s, until=is_event(EventKind.STOPPED))
     stopped = s.events[-1]
@@ -153,7 +157,7 @@ def test_stop_ramps_out_and_rests(dev):
 def test_estop_stops_actuators(dev):
     dev.request(gait(cycles=100, stroke=40.0))
     dev.request(Start())
-    s = read(dev, Stream(), until=lambda m: isinstance(m, Event) and m.kind == EventKind.CYCLE_BOUNDARY and m.cycle == 2)
+    s = read(dev, Stream(), until=is_boundary(2))
     dev.request(Estop())
     read(dev, s, until=is_event(EventKind.ESTOP))
     estop = s.events[-1]
@@ -206,7 +210,7 @@ def scripted_session(speed: str) -> list[bytes]:
     with Device.open(f"sim://pdms-1-20?seed=7&speed={speed}") as d:
         d.request(gait(f=2.0, stroke=35.0, pitch=25.0, cycles=3))
         d.request(Start())
-        s = read(d, Stream(), until=lambda m: isinstance(m, Event) and m.kind == EventKind.CYCLE_BOUNDARY and m.cycle == 2)
+        s = read(d, Stream(), until=is_boundary(2))
         d.request(Stop())
         read(d, s, until=is_event(EventKind.STOPPED))
         read(d, s, until=lambda m: isinstance(m, Samples) and m.first_index > s.events[-1].sample_index + 200)
