@@ -48,7 +48,10 @@ class Mission:
 
 @dataclass(frozen=True)
 class ControllerGains:
-    """Speed-loop bandwidth (1/s), position-loop gain (1/s), speed limit of the position loop (m/s), thrust limit.
+    """Speed-loop bandwidth (1/s), position-loop gain (1/s), speed limit of the position loop (m/s), thrust range.
+
+    The thrust range should be what the fin can deliver (reachable_thrust): a request beyond it only teaches the
+    inverse that idling is as good as trying (with w_P > 0 it then idles).
 
     Guesses: a speed-loop time constant of 1 s is a few flap cycles; the position loop is 3-4x slower.
     """
@@ -57,6 +60,7 @@ class ControllerGains:
     position_gain_per_s: float = 0.3
     max_speed_m_s: float = 0.4
     max_thrust_n: float = 1.2
+    min_thrust_n: float = -1.2
 
 
 DEFAULT_GAINS = ControllerGains()
@@ -78,4 +82,4 @@ def thrust_request(mission: Mission, state: VehicleState, vehicle: VehicleParams
         v_ref, a_ref = ref, slope
     m = vehicle.effective_mass_kg
     force = vehicle.drag_n(v_ref) + m * a_ref + m * gains.speed_bandwidth_per_s * (v_ref - state.speed_m_s)
-    return float(np.clip(force / vehicle.n_fins, -gains.max_thrust_n, gains.max_thrust_n))
+    return float(np.clip(force / vehicle.n_fins, gains.min_thrust_n, gains.max_thrust_n))

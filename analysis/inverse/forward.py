@@ -65,6 +65,15 @@ class AnalyticModel:
         return 24
 
 
+def reachable_thrust(model: ForwardModel) -> tuple[float, float]:
+    """(most backward, most forward) predicted thrust (N) over a coarse feasible table of both directions."""
+    from analysis.inverse.space import coarse_table, make_gaits
+
+    kin = coarse_table((11, 12, 12, 4))
+    thrust = np.concatenate([np.asarray(model.predict(make_gaits(kin, d))[0], float) for d in (0, 1)])
+    return float(thrust.min()), float(thrust.max())
+
+
 class CountingModel:
     """Wraps a forward model and counts its batch calls and the gaits it evaluated."""
 

@@ -1,0 +1,184 @@
+"""`finbench inverse`, `finbench closed-loop` and `finbench sweep`: the inverse gait selector from the command line."""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights
+from analysis.inverse.search import ALGORITHMS
+
+_MODELS_HELP = "'analytic' (the closed-form stand-in) or a MODELS directory written by the model training"
+
+
+def _parse(kind: type, text: str) -> object:
+    try:
+        return kind.parse(text)  # type: ignore[attr-defined]
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+def _gait(text: str) -> np.ndarray:
+    parts = text.split(",")
+    if len(parts) not in (4, 5):
+        raise click.BadParameter(f"gait must be F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}")
+    try:
+        values = [float(p) for p in parts] + ([0.0] if len(parts) == 4 else [])
+    except ValueError:
+        raise click.BadParameter(f"gait must be numbers F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}") from None
+    if values[4] not in (0.0, 1.0):
+        raise click.BadParameter("direction must be 0 (forward) or 1 (backward)")
+    return np.array(values)
+
+
+def _selector(models: str, material: str, family: str, algorithm: str, steps: StepSizes, objective: str = "thrust"):
+    from analysis.inverse.forward import load_forward_model
+    from analysis.inverse.search import Selector
+
+    try:
+        model = load_forward_model(models, material, family)
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise click.ClickException(str(exc)) from None
+    return model, Selector(model, algorithm, steps, objective=objective)
+
+
+common = [
+    click.option("--material", default="pdms-1-10", show_default=True, help="fin material of the models"),
+    click.option("--family", default="dnn", show_default=True, help="forward-model family under MODELS"),
+    click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gps", show_default=True),
+    click.option("--steps", default="0.25,10,10,22.5", show_default=True,
+                 help="equivalent step sizes s_i: Hz, deg, deg, deg (Eq. loss3)"),
+]
+
+
+def _common(f):  # type: ignore[no-untyped-def]
+    for opt in reversed(common):
+        f = opt(f)
+    return f
+
+
+@click.command()
+@click.argument("models")
+@click.option("--current", required=True, help="current gait F,STROKE,PITCH,OFFSET[,DIRECTION]")
+@click.option("--target", type=float, required=True, help="thrust request (N); negative flaps backwards")
+@click.option("--weights", default="0.8,0,0.2", show_default=True, help="w_T,w_K,w_P summing to 1")
+@click.option("--objective", type=click.Choice(["thrust", "eta"]), default="thrust", show_default=True,
+              help="thrust term: L_T (Eq. loss2) or L_eta (Eq. lossfom, v = 1 m/s)")
+@click.option("--json", "as_json", is_flag=True, help="one JSON object instead of text")
+@_common
+def inverse(models: str, current: str, target: float, weights: str, objective: str, as_json: bool, material: str,
+            family: str, algorithm: str, steps: str) -> None:
+    """Pick the next gait for a thrust request (MODELS: 'analytic' or a MODELS directory)."""
+    w = _parse(Weights, weights)
+    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps), objective)  # type: ignore
+    t0 = time.perf_counter()
+    res = sel.select(_gait(current), target, w)  # type: ignore[arg-type]
+    ms = 1e3 * (time.perf_counter() - t0)
+    g = res.gait
+    out = {"gait": {"frequency_hz": g[0], "stroke_amplitude_deg": g[1], "pitch_amplitude_deg": g[2],
+                    "stroke_pitch_offset_deg": g[3], "direction": int(g[4])},
+           "predicted_thrust_n": res.thrust_n, "predicted_power_w": res.power_w, "loss_thrust_n": res.loss_thrust,
+           "loss_kinematic": res.loss_kinematic, "loss_power_w": res.loss_power, "loss": res.loss,
+           "evaluations": res.evaluations, "model_calls": res.model_calls, "search_ms": ms, "algorithm": algorithm}
+    if as_json:
+        click.echo(json.dumps(out))
+        return
+    click.echo(f"gait      f {g[0]:.3f} Hz  stroke {g[1]:.2f} deg  pitch {g[2]:.2f} deg  offset {g[3]:.2f} deg  "
+               f"{'backward' if g[4] else 'forward'}")
+    click.echo(f"predicted thrust {res.thrust_n:+.4f} N  power {res.power_w:.4f} W")
+    click.echo(f"losses    L_T {res.loss_thrust:.4f} N  L_K {res.loss_kinematic:.4f}  L_P {res.loss_power:.4f} W  "
+               f"L {res.loss:.4f}")
+    click.echo(f"search    {algorithm}: {ms:.2f} ms, {res.evaluations} gaits in {res.model_calls} model calls")
+
+
+@click.command("closed-loop")
+@click.option("--plant", "plant_models", default=None, help=f"forward models as the plant: {_MODELS_HELP}")
+@click.option("--device", default=None, help="device URL (sim://MATERIAL, a replay or a serial port)")
+@click.option("--models", default="analytic", show_default=True, help=f"the selector's models: {_MODELS_HELP}")
+@click.option("--mission", default="speed:0.25", show_default=True,
+              help="'speed:V' or 'position:T:X,T:X,...' (piecewise linear)")
+@click.option("--cycles", type=int, default=200, show_default=True)
+@click.option("--weights", default="0.8,0,0.2", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default="closed_loop_out", show_default=True)
+@_common
+def closed_loop(plant_models: str | None, device: str | None, models: str, mission: str, cycles: int, weights: str,
+                seed: int, out_dir: str, material: str, family: str, algorithm: str, steps: str) -> None:
+    """Fly a mission: controller -> inverse -> plant (a forward model or a device) -> vehicle, per flap cycle."""
+    from analysis.closed_loop.controller import Mission
+    from analysis.closed_loop.loop import ModelPlant, run_closed_loop, summary
+    from analysis.closed_loop.plots import plot_run
+
+    if (plant_models is None) == (device is None):
+        raise click.UsageError("give exactly one of --plant MODELS or --device URL")
+    if device is not None:
+        raise click.ClickException("--device: the device plant adapter is not written yet (needs a per-cycle "
+                                   "SET_GAIT on a running fin); use --plant analytic or a MODELS directory")
+    m = _parse(Mission, mission)
+    w = _parse(Weights, weights)
+    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps))  # type: ignore[arg-type]
+    plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS)  # type: ignore[arg-type]
+    from tqdm import tqdm
+
+    from analysis.closed_loop.controller import ControllerGains
+    from analysis.inverse.forward import reachable_thrust
+
+    lo, hi = reachable_thrust(sel.model)
+    gains = ControllerGains(max_thrust_n=hi, min_thrust_n=lo)
+    click.echo(f"requests limited to the selector's reachable thrust {lo:+.3f} .. {hi:+.3f} N")
+    with tqdm(total=cycles, unit="cycle", desc="closed loop") as bar:
+        records = run_closed_loop(m, sel, ModelPlant(plant_model, seed=seed), w, cycles,  # type: ignore[arg-type]
+                                  gains=gains, seed=seed, on_cycle=lambda r: bar.update())
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "cycles.csv").open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(records[0].as_dict()))
+        writer.writeheader()
+        writer.writerows(r.as_dict() for r in records)
+    s = summary(records, m)  # type: ignore[arg-type]
+    (out / "summary.json").write_text(json.dumps(s, indent=1))
+    plot_run(records, m, out)  # type: ignore[arg-type]
+    for k, v in s.items():
+        click.echo(f"{k:32s} {v:.4f}")
+    click.echo(f"wrote {out}/cycles.csv, summary.json, trajectory.png, losses.png")
+
+
+@click.command()
+@click.argument("models")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
+              help="results directory (results.jsonl is appended to; rerun to resume)")
+@click.option("--jobs", type=int, default=0, help="worker processes (0: all cores)")
+@click.option("--materials", default="rigid,pdms-1-10,pdms-1-20", show_default=True)
+@click.option("--sets", "request_sets", default="random,normal", show_default=True)
+@click.option("--family", default="dnn", show_default=True)
+@click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gps", show_default=True)
+@click.option("--seed", type=int, default=2025, show_default=True)
+@click.option("--chunk", type=int, default=33, show_default=True, help="weight combinations per work unit")
+@click.option("--limit", type=int, default=None, help="stop after this many new chunks (a partial run)")
+@click.option("--no-plots", is_flag=True)
+def sweep(models: str, out_dir: str, jobs: int, materials: str, request_sets: str, family: str, algorithm: str,
+          seed: int, chunk: int, limit: int | None, no_plots: bool) -> None:
+    """The paper's weight sweep: 231 weights x 1000 requests x materials x request sets, resumable."""
+    import os
+
+    from analysis.sweep import SweepSpec, headline, run_sweep
+
+    spec = SweepSpec(models, family, tuple(materials.split(",")), tuple(request_sets.split(",")), algorithm,
+                     seed=seed, chunk_weights=chunk)
+    t0 = time.perf_counter()
+    rows = run_sweep(spec, out_dir, jobs or os.cpu_count() or 1, limit)
+    click.echo(f"{len(rows)} weight rows in {out_dir}/results.jsonl ({time.perf_counter() - t0:.1f} s this run)")
+    for name, h in headline(rows).items():
+        click.echo(f"{name:22s} (0.8,0,0.2) vs (1,0,0): thrust loss +{h['thrust_loss_added_n']:.3f} N, "
+                   f"power {h['power_at_1_0_0_w']:.2f} -> {h['power_at_08_0_02_w']:.2f} W "
+                   f"({h['power_saved_pct']:.0f} % saved)")
+    if not no_plots and rows:
+        from analysis.sweep_plots import plot_sweep
+
+        for p in plot_sweep(rows, out_dir):
+            click.echo(f"wrote {p}")

@@ -1,0 +1,229 @@
+"""The paper's inverse tests: random and normal request sets, the weight simplex sweep, resumable and parallel."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.fom import figure_of_merit, tip_speed
+from analysis.inverse.forward import ForwardModel, load_forward_model
+from analysis.inverse.losses import DEFAULT_STEPS, StepSizes
+from analysis.inverse.search import SearchConfig, Selector
+
+REQUESTS_DRAWN, REQUESTS_DROPPED = 1010, 10
+REQUEST_LIMIT_N = 1.2
+NORMAL_MEAN_N, NORMAL_SD_N = 0.5, 0.594
+REST_GAIT = (1.0, 0.0, 0.0, 0.0, 0.0)
+METRICS = ("mean_loss_thrust_n", "mean_loss_kinematic", "mean_loss_power_w", "mean_fom", "mean_loss_eta")
+
+
+def request_set(kind: str, seed: int, n: int = REQUESTS_DRAWN) -> np.ndarray:
+    """n thrust requests (N): 'random' uniform on [-1.2, 1.2]; 'normal' N(0.5, 0.594) truncated to [-1.2, 1.2].
+
+    Truncation (redraw outside the range) is our reading of the paper's table, whose normal set has mean 0.39,
+    sd 0.47 and extremes -1.18 / 1.19. The caller drops the first REQUESTS_DROPPED (start from rest).
+    """
+    rng = np.random.default_rng(seed)
+    if kind == "random":
+        return rng.uniform(-REQUEST_LIMIT_N, REQUEST_LIMIT_N, n)
+    if kind != "normal":
+        raise ValueError(f"request set must be 'random' or 'normal', got {kind!r}")
+    out = np.empty(0)
+    while len(out) < n:
+        x = rng.normal(NORMAL_MEAN_N, NORMAL_SD_N, 2 * n)
+        out = np.concatenate([out, x[np.abs(x) <= REQUEST_LIMIT_N]])
+    return out[:n]
+
+
+def request_summary(requests: np.ndarray) -> dict[str, float]:
+    """The paper's summary-statistics table for one set (after dropping the first ten)."""
+    q1, med, q3 = np.quantile(requests, [0.25, 0.5, 0.75])
+    return {"mean": float(requests.mean()), "sd": float(requests.std(ddof=1)), "min": float(requests.min()),
+            "q1": float(q1), "median": float(med), "q3": float(q3), "max": float(requests.max()),
+            "pct_below_0": float(100 * np.mean(requests < 0))}
+
+
+def weight_grid(step: float = 0.05) -> np.ndarray:
+    """Every (w_T, w_K, w_P) on the simplex in `step` increments: 231 rows for 0.05, each summing to 1 exactly."""
+    n = int(round(1 / step))
+    rows = [(i, j, n - i - j) for i in range(n, -1, -1) for j in range(n - i + 1)]
+    return np.array(rows, float) / n
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep computes; its hash keys the results so changed settings are never mixed with old ones."""
+
+    models: str = "analytic"
+    family: str = "dnn"
+    materials: tuple[str, ...] = ("rigid", "pdms-1-10", "pdms-1-20")
+    request_sets: tuple[str, ...] = ("random", "normal")
+    algorithm: str = "gps"
+    weight_step: float = 0.05
+    seed: int = 2025
+    chunk_weights: int = 33
+    steps: StepSizes = DEFAULT_STEPS
+    config: SearchConfig = field(default_factory=SearchConfig)
+
+    def digest(self) -> str:
+        """Short hash of every setting."""
+        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One unit of work: a material, a request set and a slice of the weight grid, run in lockstep."""
+
+    material: str
+    request_set: str
+    first: int
+    stop: int
+
+    def key(self, spec: SweepSpec) -> str:
+        """Identity in the results file."""
+        return f"{spec.digest()}/{self.material}/{self.request_set}/{self.first}-{self.stop}"
+
+
+def chunks(spec: SweepSpec) -> list[Chunk]:
+    """Every chunk of the sweep, in a fixed order."""
+    n = len(weight_grid(spec.weight_step))
+    return [Chunk(m, s, a, min(a + spec.chunk_weights, n)) for m in spec.materials for s in spec.request_sets
+            for a in range(0, n, spec.chunk_weights)]
+
+
+def run_sequences(selector: Selector, requests: np.ndarray, weights: np.ndarray, seed: int = 0) -> list[dict]:
+    """Each weight row flies the whole request sequence (the chosen gait is the next decision's current gait);
+    all rows decide together, one batched search per request. Statistics over the requests after the tenth."""
+    bsz = len(weights)
+    current = np.tile(np.array(REST_GAIT), (bsz, 1))
+    sums = np.zeros((bsz, len(METRICS)))
+    for j, target in enumerate(requests):
+        res = selector.select_batch(current, np.full(bsz, target), weights, seed + j)
+        current = res.gait
+        if j < REQUESTS_DROPPED:
+            continue
+        fom = figure_of_merit(np.abs(res.thrust_n), res.power_w, tip_speed(res.gait[:, 1], res.gait[:, 0]))
+        vals = np.column_stack([res.loss_thrust, res.loss_kinematic, res.loss_power, fom, res.loss_eta])
+        sums += np.nan_to_num(vals)
+    means = sums / (len(requests) - REQUESTS_DROPPED)
+    return [{"w_t": float(w[0]), "w_k": float(w[1]), "w_p": float(w[2]),
+             **{m: float(v) for m, v in zip(METRICS, row, strict=True)}} for w, row in zip(weights, means, strict=True)]
+
+
+_MODELS: dict[tuple[str, str, str], ForwardModel] = {}
+
+
+def run_chunk(spec: SweepSpec, chunk: Chunk) -> dict[str, Any]:
+    """Compute one chunk (in a worker process; one torch thread); returns its results line."""
+    _one_thread()
+    key = (spec.models, chunk.material, spec.family)
+    if key not in _MODELS:
+        _MODELS[key] = load_forward_model(spec.models, chunk.material, spec.family)
+    selector = Selector(_MODELS[key], spec.algorithm, spec.steps, spec.config)
+    requests = request_set(chunk.request_set, spec.seed)
+    rows = run_sequences(selector, requests, weight_grid(spec.weight_step)[chunk.first:chunk.stop], spec.seed)
+    for r in rows:
+        r.update(material=chunk.material, request_set=chunk.request_set)
+    return {"key": chunk.key(spec), "rows": rows}
+
+
+def _one_thread() -> None:
+    """Pin torch (if loaded) to one thread: workers are the parallelism."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
+def read_results(path: Path) -> dict[str, list[dict]]:
+    """Completed chunks of a results file (JSON lines); a torn last line (killed mid-write) is ignored."""
+    done: dict[str, list[dict]] = {}
+    if not path.exists():
+        return done
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        done[entry["key"]] = entry["rows"]
+    return done
+
+
+def _append(path: Path, entry: dict[str, Any]) -> None:
+    """Append one results line and fsync it (a newline first if a torn line was left behind)."""
+    with path.open("ab") as fh:
+        if fh.tell() and not path.read_bytes().endswith(b"\n"):
+            fh.write(b"\n")
+        fh.write(json.dumps(entry).encode() + b"\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def run_sweep(spec: SweepSpec, out_dir: Path | str, jobs: int = 1, limit: int | None = None,
+              progress: bool = True) -> list[dict]:
+    """Run every chunk not yet in OUT/results.jsonl (at most `limit` new ones), appending each as it completes.
+
+    Returns all rows of this spec found in the file afterwards.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.jsonl"
+    (out / "spec.json").write_text(json.dumps({"digest": spec.digest(), **asdict(spec)}, indent=1))
+    done = read_results(path)
+    todo = [c for c in chunks(spec) if c.key(spec) not in done][:limit]
+    for entry in _execute(spec, todo, jobs, progress, len(chunks(spec)) - len(todo)):
+        _append(path, entry)
+    return rows_for(spec, read_results(path))
+
+
+def _execute(spec: SweepSpec, todo: list[Chunk], jobs: int, progress: bool, skipped: int) -> Iterator[dict]:
+    """Results of the chunks as they complete, with a tqdm bar (ETA) over chunks."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo) + skipped, initial=skipped, unit="chunk", disable=not progress, desc="sweep")
+    try:
+        if jobs <= 1:
+            for c in todo:
+                yield run_chunk(spec, c)
+                bar.update()
+            return
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(run_chunk, spec, c) for c in todo]
+            for fut in as_completed(futures):
+                yield fut.result()
+                bar.update()
+    finally:
+        bar.close()
+
+
+def rows_for(spec: SweepSpec, done: dict[str, list[dict]]) -> list[dict]:
+    """The rows of this spec's chunks, in chunk order (complete or not)."""
+    return [r for c in chunks(spec) for r in done.get(c.key(spec), [])]
+
+
+def headline(rows: list[dict]) -> dict[str, dict[str, float]]:
+    """Per material and request set: (0.8, 0, 0.2) against (1, 0, 0): thrust loss added (N), power saved (W, %)."""
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        if (r["w_t"], r["w_k"], r["w_p"]) not in ((0.8, 0.0, 0.2), (1.0, 0.0, 0.0)):
+            continue
+        out.setdefault(f"{r['material']}/{r['request_set']}", {})["a" if r["w_t"] == 0.8 else "b"] = r  # type: ignore
+    result = {}
+    for name, pair in out.items():
+        if len(pair) == 2:
+            a, b = pair["a"], pair["b"]  # type: ignore[index]
+            saved = b["mean_loss_power_w"] - a["mean_loss_power_w"]
+            result[name] = {"thrust_loss_added_n": a["mean_loss_thrust_n"] - b["mean_loss_thrust_n"],
+                            "power_saved_w": saved, "power_saved_pct": 100 * saved / b["mean_loss_power_w"],
+                            "power_at_1_0_0_w": b["mean_loss_power_w"], "power_at_08_0_02_w": a["mean_loss_power_w"]}
+    return result
