@@ -70,6 +70,7 @@ class SweepSpec:
     weight_step: float = 0.05
     seed: int = 2025
     chunk_weights: int = 33
+    requests_drawn: int = REQUESTS_DRAWN
     steps: StepSizes = DEFAULT_STEPS
     config: SearchConfig = field(default_factory=SearchConfig)
 
@@ -128,7 +129,7 @@ def run_chunk(spec: SweepSpec, chunk: Chunk) -> dict[str, Any]:
     if key not in _MODELS:
         _MODELS[key] = load_forward_model(spec.models, chunk.material, spec.family)
     selector = Selector(_MODELS[key], spec.algorithm, spec.steps, spec.config)
-    requests = request_set(chunk.request_set, spec.seed)
+    requests = request_set(chunk.request_set, spec.seed, spec.requests_drawn)
     rows = run_sequences(selector, requests, weight_grid(spec.weight_step)[chunk.first:chunk.stop], spec.seed)
     for r in rows:
         r.update(material=chunk.material, request_set=chunk.request_set)
