@@ -151,7 +151,12 @@ static int wait_frame(host_link_t *l, int grace_ms)
             if (ms >= grace_ms) return -1;
             left = grace_ms - (int)ms;
         }
-        if (host_link_pull(l, left) < 0) return -1;
+        int got = host_link_pull(l, left);
+        if (got < 0) return -1;
+        if (got == 0 && l->in_len == sizeof l->in) { /* 64 KiB without a frame end: hand the garbage to the core */
+            host_link_release_all(l);
+            return 0;
+        }
     }
 }
 
