@@ -42,9 +42,25 @@ fin_status_t fin_hydro_init(fin_hydro_t *h, const fin_material_params_t *mp)
     for (int i = 0; i < n; i++) {
         h->r[i] = mp->r_root_m + ((double)i + 0.5) * h->dr;
         h->j_stroke_extra += (h->m_plate + 0.5 * h->m_added) * h->r[i] * h->r[i];
+        h->j_stroke_plate += h->m_plate * h->r[i] * h->r[i];
+        h->j_stroke_added += h->m_added * h->r[i] * h->r[i];
         h->j_pitch_extra += h->hinge_i;
     }
     return FIN_OK;
+}
+
+double fin_hydro_stroke_inertia(const fin_hydro_t *h, double theta)
+{
+    if (!h->flexible) {
+        double s = sin(theta);
+        return h->j_stroke_plate + h->j_stroke_added * s * s;
+    }
+    double j = h->j_stroke_plate;
+    for (int i = 0; i < h->n; i++) {
+        double s = sin(theta + h->beta[i]);
+        j += h->m_added * h->r[i] * h->r[i] * s * s;
+    }
+    return j;
 }
 
 /* Camber factor: rises to 1 at the peak deflection, 0 at twice it, negative beyond (floored at -1). */

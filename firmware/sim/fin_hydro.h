@@ -17,7 +17,9 @@ typedef struct {
     int flexible;
     double beta[FIN_HYDRO_MAX_STRIPS];  /* hinge deflection (rad) */
     double beta_rate[FIN_HYDRO_MAX_STRIPS];
-    double j_stroke_extra, j_pitch_extra; /* plate + implicit added inertia seen by the servos */
+    double j_stroke_extra, j_pitch_extra; /* plate + implicit added inertia seen by the servos (stroke: nominal,
+                                             added mass at sin^2 = 0.5; the plant uses fin_hydro_stroke_inertia) */
+    double j_stroke_plate, j_stroke_added; /* sum m_plate r^2 and sum m_added r^2 over the strips */
     const fin_material_params_t *mp;
     double cl_tab[FIN_HYDRO_TAB + 2], cd_tab[FIN_HYDRO_TAB + 2]; /* coefficients over alpha 0..90 deg */
 } fin_hydro_t;
@@ -38,6 +40,9 @@ typedef struct {
 fin_status_t fin_hydro_init(fin_hydro_t *h, const fin_material_params_t *mp);
 /* Forces at the present state, then advances the hinges by dt. */
 fin_status_t fin_hydro_step(fin_hydro_t *h, const fin_hydro_in_t *in, double dt, fin_hydro_out_t *out);
+/* Stroke inertia of the plate at the present plate angles: sum (m_plate + m_added sin^2 psi_i) r_i^2, since the
+ * added mass only resists the plate-normal acceleration (psi_i = theta + beta_i; beta = 0 for the rigid fin). */
+double fin_hydro_stroke_inertia(const fin_hydro_t *h, double theta);
 /* Sane & Dickinson translational coefficients at angle of attack alpha (rad, 0..pi/2). */
 void fin_hydro_coeffs(double alpha, double *cl, double *cd);
 

@@ -116,6 +116,8 @@ static fin_status_t substep(fin_plant_t *p, double dt)
     fin_status_t st = fin_hydro_step(&p->hydro, &hin, dt, &h);
     if (st != FIN_OK) return st;
     const fin_material_params_t *mp = &p->m.m;
+    /* added mass resists only the plate-normal acceleration: stroke inertia follows the plate angle (implicit) */
+    p->servo[0].j = mp->stroke_j + mp->stroke_arm_j + fin_hydro_stroke_inertia(&p->hydro, p->servo[1].angle);
     double i_total = p->servo[0].i_supply + p->servo[1].i_supply + 2.0 * mp->quiescent_a;
     p->supply_v = mp->supply_v - mp->source_r_ohm * i_total;
     if (p->supply_v < 0.5) p->supply_v = 0.5;
