@@ -11,7 +11,7 @@ import numpy as np
 
 PROTOCOL_NAME = "finbench"
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 0
+PROTOCOL_MINOR = 1
 MAX_PAYLOAD = 1024
 HEADER_SIZE = 4
 CRC_SIZE = 4
@@ -80,6 +80,14 @@ class EventKind(enum.IntEnum):
     ESTOP = 6
     TARE_DONE = 7
     STOPPED = 8
+
+
+class FixtureKind(enum.IntEnum):
+    """What SIM_FIXTURE does to the simulated bench."""
+
+    POSE = 0
+    MASS = 1
+    RELEASE = 2
 
 
 class Direction(enum.IntEnum):
@@ -447,6 +455,45 @@ class ClearFault:
 
 
 @dataclass(frozen=True)
+class SimFixture:
+    """Simulated bench only (IDLE): hold the fin at reference angles (motors off), hang reference loads on the load cell, or release. A real device NACKs it UNKNOWN_COMMAND."""
+
+    TYPE: ClassVar[int] = 0x0b
+    NAME: ClassVar[str] = "SIM_FIXTURE"
+    DIRECTION: ClassVar[str] = "host"
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct("<BfffffB")
+    kind: int = 0
+    stroke_deg: float = 0.0
+    pitch_deg: float = 0.0
+    force_x_n: float = 0.0
+    force_y_n: float = 0.0
+    force_z_n: float = 0.0
+    motors_off: int = 0
+
+    def encode(self) -> bytes:
+        """Payload bytes of this message."""
+        return _pack(self._STRUCT, self.kind, self.stroke_deg, self.pitch_deg, self.force_x_n, self.force_y_n, self.force_z_n, self.motors_off)
+
+    @classmethod
+    def decode(cls, payload: bytes) -> SimFixture:
+        """Parse payload bytes; raise PayloadError on a length mismatch."""
+        if len(payload) != cls._STRUCT.size:
+            raise PayloadError(f"SIM_FIXTURE: payload {len(payload)} bytes, expected {cls._STRUCT.size}")
+        v = cls._STRUCT.unpack(payload)
+        return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (repeated items as a list of dicts)."""
+        d: dict[str, Any] = {'kind': self.kind, 'stroke_deg': self.stroke_deg, 'pitch_deg': self.pitch_deg, 'force_x_n': self.force_x_n, 'force_y_n': self.force_y_n, 'force_z_n': self.force_z_n, 'motors_off': self.motors_off}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SimFixture:
+        """Inverse of to_dict; unknown keys are an error."""
+        return cls(**d)
+
+
+@dataclass(frozen=True)
 class Info:
     """Answer to HELLO."""
 
@@ -761,7 +808,7 @@ class SimTruth:
         return cls(**d)
 
 
-MESSAGE_CLASSES: tuple[type, ...] = (Hello, SetGait, Start, Stop, Estop, Tare, Heartbeat, Configure, GetStatus, ClearFault, Info, Ack, Nack, Status, Samples, Event, TareResult, SimTruth,)
+MESSAGE_CLASSES: tuple[type, ...] = (Hello, SetGait, Start, Stop, Estop, Tare, Heartbeat, Configure, GetStatus, ClearFault, SimFixture, Info, Ack, Nack, Status, Samples, Event, TareResult, SimTruth,)
 BY_TYPE: dict[int, type] = {cls.TYPE: cls for cls in MESSAGE_CLASSES}
 BY_NAME: dict[str, type] = {cls.NAME: cls for cls in MESSAGE_CLASSES}
 
@@ -776,4 +823,9 @@ LIMITS: dict[tuple[str, str], tuple[float | None, float | None]] = {
     ('CONFIGURE', 'sample_rate_hz'): (10, 2000),
     ('CONFIGURE', 'block_samples'): (1, 40),
     ('CONFIGURE', 'watchdog_ms'): (20, 10000),
+    ('SIM_FIXTURE', 'stroke_deg'): (-90.0, 90.0),
+    ('SIM_FIXTURE', 'pitch_deg'): (-90.0, 90.0),
+    ('SIM_FIXTURE', 'force_x_n'): (-10.0, 10.0),
+    ('SIM_FIXTURE', 'force_y_n'): (-10.0, 10.0),
+    ('SIM_FIXTURE', 'force_z_n'): (-10.0, 10.0),
 }

@@ -277,6 +277,37 @@ static fin_status_t decode_clear_fault(const uint8_t *p, size_t len, fin_msg_cle
     return FIN_OK;
 }
 
+static fin_status_t encode_sim_fixture(const fin_msg_sim_fixture_t *m, uint8_t *p, size_t cap, size_t *len)
+{
+    if (cap < 22u) {
+        return FIN_ERR_NOSPACE;
+    }
+    put_u8(p + 0u, m->kind);
+    put_f32(p + 1u, m->stroke_deg);
+    put_f32(p + 5u, m->pitch_deg);
+    put_f32(p + 9u, m->force_x_n);
+    put_f32(p + 13u, m->force_y_n);
+    put_f32(p + 17u, m->force_z_n);
+    put_u8(p + 21u, m->motors_off);
+    *len = 22u;
+    return FIN_OK;
+}
+
+static fin_status_t decode_sim_fixture(const uint8_t *p, size_t len, fin_msg_sim_fixture_t *m)
+{
+    if (len != 22u) {
+        return FIN_ERR_LENGTH;
+    }
+    m->kind = get_u8(p + 0u);
+    m->stroke_deg = get_f32(p + 1u);
+    m->pitch_deg = get_f32(p + 5u);
+    m->force_x_n = get_f32(p + 9u);
+    m->force_y_n = get_f32(p + 13u);
+    m->force_z_n = get_f32(p + 17u);
+    m->motors_off = get_u8(p + 21u);
+    return FIN_OK;
+}
+
 static fin_status_t encode_info(const fin_msg_info_t *m, uint8_t *p, size_t cap, size_t *len)
 {
     if (cap < 49u) {
@@ -555,6 +586,8 @@ fin_status_t fin_msg_encode(const fin_msg_t *msg, uint8_t *payload, size_t cap, 
         return encode_get_status(&msg->as.get_status, payload, cap, len);
     case FIN_MSG_CLEAR_FAULT:
         return encode_clear_fault(&msg->as.clear_fault, payload, cap, len);
+    case FIN_MSG_SIM_FIXTURE:
+        return encode_sim_fixture(&msg->as.sim_fixture, payload, cap, len);
     case FIN_MSG_INFO:
         return encode_info(&msg->as.info, payload, cap, len);
     case FIN_MSG_ACK:
@@ -604,6 +637,8 @@ fin_status_t fin_msg_decode(uint8_t type, const uint8_t *payload, size_t len, fi
         return decode_get_status(payload, len, &out->as.get_status);
     case FIN_MSG_CLEAR_FAULT:
         return decode_clear_fault(payload, len, &out->as.clear_fault);
+    case FIN_MSG_SIM_FIXTURE:
+        return decode_sim_fixture(payload, len, &out->as.sim_fixture);
     case FIN_MSG_INFO:
         return decode_info(payload, len, &out->as.info);
     case FIN_MSG_ACK:
@@ -648,6 +683,8 @@ const char *fin_msg_name(uint8_t type)
         return "GET_STATUS";
     case FIN_MSG_CLEAR_FAULT:
         return "CLEAR_FAULT";
+    case FIN_MSG_SIM_FIXTURE:
+        return "SIM_FIXTURE";
     case FIN_MSG_INFO:
         return "INFO";
     case FIN_MSG_ACK:

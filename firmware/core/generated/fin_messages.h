@@ -8,7 +8,7 @@
 #include "fin_status.h"
 
 #define FIN_PROTOCOL_MAJOR 1
-#define FIN_PROTOCOL_MINOR 0
+#define FIN_PROTOCOL_MINOR 1
 #define FIN_MAX_PAYLOAD 1024
 #define FIN_HEADER_SIZE 4
 #define FIN_CRC_SIZE 4
@@ -48,6 +48,13 @@ typedef enum {
     FIN_EVENT_KIND_TARE_DONE = 7,
     FIN_EVENT_KIND_STOPPED = 8,
 } fin_event_kind_t;
+
+/* What SIM_FIXTURE does to the simulated bench. (values) */
+typedef enum {
+    FIN_FIXTURE_KIND_POSE = 0,
+    FIN_FIXTURE_KIND_MASS = 1,
+    FIN_FIXTURE_KIND_RELEASE = 2,
+} fin_fixture_kind_t;
 
 /* Flapping direction. BACKWARD reverses the pitch phase by half a cycle (delta + 180 deg). (values) */
 typedef enum {
@@ -105,6 +112,7 @@ typedef enum {
     FIN_MSG_CONFIGURE = 0x08,
     FIN_MSG_GET_STATUS = 0x09,
     FIN_MSG_CLEAR_FAULT = 0x0a,
+    FIN_MSG_SIM_FIXTURE = 0x0b,
     FIN_MSG_INFO = 0x81,
     FIN_MSG_ACK = 0x82,
     FIN_MSG_NACK = 0x83,
@@ -114,7 +122,7 @@ typedef enum {
     FIN_MSG_TARE_RESULT = 0x87,
     FIN_MSG_SIM_TRUTH = 0x88,
 } fin_msg_type_t;
-#define FIN_MSG_COUNT 18
+#define FIN_MSG_COUNT 19
 
 /* HELLO (0x01, host -> device): Opens a session. The device answers INFO, or NACK VERSION_MISMATCH when the major versions differ. */
 typedef struct {
@@ -184,6 +192,18 @@ typedef struct {
     uint8_t unused; /* no fields: nothing of this struct goes on the wire */
 } fin_msg_clear_fault_t;
 #define FIN_MSG_CLEAR_FAULT_SIZE 0u /* payload bytes */
+
+/* SIM_FIXTURE (0x0b, host -> device): Simulated bench only (IDLE): hold the fin at reference angles (motors off), hang reference loads on the load cell, or release. A real device NACKs it UNKNOWN_COMMAND. */
+typedef struct {
+    uint8_t kind; /* enum fixture_kind */
+    float stroke_deg; /* deg */
+    float pitch_deg; /* deg */
+    float force_x_n; /* N */
+    float force_y_n; /* N */
+    float force_z_n; /* N */
+    uint8_t motors_off;
+} fin_msg_sim_fixture_t;
+#define FIN_MSG_SIM_FIXTURE_SIZE 22u /* payload bytes */
 
 /* INFO (0x81, device -> host): Answer to HELLO. */
 typedef struct {
@@ -279,6 +299,7 @@ typedef struct {
         fin_msg_configure_t configure;
         fin_msg_get_status_t get_status;
         fin_msg_clear_fault_t clear_fault;
+        fin_msg_sim_fixture_t sim_fixture;
         fin_msg_info_t info;
         fin_msg_ack_t ack;
         fin_msg_nack_t nack;
@@ -309,6 +330,16 @@ typedef struct {
 #define FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MAX 40u
 #define FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MIN 20u
 #define FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MAX 10000u
+#define FIN_LIMIT_SIM_FIXTURE_STROKE_DEG_MIN (-90.0f)
+#define FIN_LIMIT_SIM_FIXTURE_STROKE_DEG_MAX 90.0f
+#define FIN_LIMIT_SIM_FIXTURE_PITCH_DEG_MIN (-90.0f)
+#define FIN_LIMIT_SIM_FIXTURE_PITCH_DEG_MAX 90.0f
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_X_N_MIN (-10.0f)
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_X_N_MAX 10.0f
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_Y_N_MIN (-10.0f)
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_Y_N_MAX 10.0f
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_Z_N_MIN (-10.0f)
+#define FIN_LIMIT_SIM_FIXTURE_FORCE_Z_N_MAX 10.0f
 
 /* Payload bytes of *msg (little-endian, explicit packing) into payload[0..cap); *len gets their number.
    FIN_ERR_ARG NULL pointer, a string longer than its field or a count above its max; FIN_ERR_TYPE unknown type;

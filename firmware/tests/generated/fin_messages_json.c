@@ -363,6 +363,60 @@ static cJSON *to_json_clear_fault(const fin_msg_clear_fault_t *m)
     return o;
 }
 
+static fin_status_t from_json_sim_fixture(const cJSON *o, fin_msg_sim_fixture_t *m)
+{
+    static const char *const names[] = {"kind", "stroke_deg", "pitch_deg", "force_x_n", "force_y_n", "force_z_n", "motors_off"};
+    double v = 0.0;
+    (void)v;
+    (void)m;
+    if (json_only_keys(o, names, 7u) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_int(o, "kind", 0.0, 256.0, &v) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    m->kind = (uint8_t)v;
+    if (json_f32(o, "stroke_deg", &m->stroke_deg) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_f32(o, "pitch_deg", &m->pitch_deg) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_f32(o, "force_x_n", &m->force_x_n) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_f32(o, "force_y_n", &m->force_y_n) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_f32(o, "force_z_n", &m->force_z_n) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    if (json_int(o, "motors_off", 0.0, 256.0, &v) != FIN_OK) {
+        return FIN_ERR_ARG;
+    }
+    m->motors_off = (uint8_t)v;
+    return FIN_OK;
+}
+
+static cJSON *to_json_sim_fixture(const fin_msg_sim_fixture_t *m)
+{
+    cJSON *o = cJSON_CreateObject();
+    int ok = o != NULL;
+    (void)m;
+    ok = ok && cJSON_AddNumberToObject(o, "kind", (double)m->kind) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "stroke_deg", (double)m->stroke_deg) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "pitch_deg", (double)m->pitch_deg) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "force_x_n", (double)m->force_x_n) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "force_y_n", (double)m->force_y_n) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "force_z_n", (double)m->force_z_n) != NULL;
+    ok = ok && cJSON_AddNumberToObject(o, "motors_off", (double)m->motors_off) != NULL;
+    if (!ok) {
+        cJSON_Delete(o);
+        return NULL;
+    }
+    return o;
+}
+
 static fin_status_t from_json_info(const cJSON *o, fin_msg_info_t *m)
 {
     static const char *const names[] = {"protocol_major", "protocol_minor", "firmware_build_id", "device_id", "sample_rate_hz", "control_rate_hz", "block_samples", "watchdog_ms"};
@@ -837,6 +891,9 @@ int fin_msg_type_from_name(const char *name)
     if (name != NULL && strcmp(name, "CLEAR_FAULT") == 0) {
         return FIN_MSG_CLEAR_FAULT;
     }
+    if (name != NULL && strcmp(name, "SIM_FIXTURE") == 0) {
+        return FIN_MSG_SIM_FIXTURE;
+    }
     if (name != NULL && strcmp(name, "INFO") == 0) {
         return FIN_MSG_INFO;
     }
@@ -892,6 +949,8 @@ fin_status_t fin_msg_from_json(uint8_t type, const cJSON *fields, fin_msg_t *out
         return from_json_get_status(fields, &out->as.get_status);
     case FIN_MSG_CLEAR_FAULT:
         return from_json_clear_fault(fields, &out->as.clear_fault);
+    case FIN_MSG_SIM_FIXTURE:
+        return from_json_sim_fixture(fields, &out->as.sim_fixture);
     case FIN_MSG_INFO:
         return from_json_info(fields, &out->as.info);
     case FIN_MSG_ACK:
@@ -939,6 +998,8 @@ cJSON *fin_msg_to_json(const fin_msg_t *msg)
         return to_json_get_status(&msg->as.get_status);
     case FIN_MSG_CLEAR_FAULT:
         return to_json_clear_fault(&msg->as.clear_fault);
+    case FIN_MSG_SIM_FIXTURE:
+        return to_json_sim_fixture(&msg->as.sim_fixture);
     case FIN_MSG_INFO:
         return to_json_info(&msg->as.info);
     case FIN_MSG_ACK:
