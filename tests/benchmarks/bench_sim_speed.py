@@ -8,6 +8,7 @@ Usage: python tests/benchmarks/bench_sim_speed.py [--material pdms-1-10] [--cycl
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 from bench.device import Device
@@ -43,12 +44,16 @@ def main() -> None:
     ap.add_argument("--material", default="pdms-1-10")
     ap.add_argument("--cycles", type=int, default=60)
     ap.add_argument("--frequency", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs; the median and best are printed too")
     a = ap.parse_args()
-    r = run(a.material, a.cycles, a.frequency)
     print(f"fin-sim fast lockstep, {a.material}, {a.cycles} cycles at {a.frequency:g} Hz, 1 kHz sampling:")
-    print(f"  simulated {r['sim_s']:.2f} s in {r['wall_s']:.3f} s wall -> {r['speed_x']:.0f}x real time")
-    print(f"  {r['samples']} samples in {r['blocks']} SAMPLES blocks, {r['samples_per_s']:.0f} samples/s, "
-          f"{r['bytes_per_s'] / 1e6:.2f} MB/s read and decoded")
+    speeds = []
+    for _ in range(a.repeat):
+        r = run(a.material, a.cycles, a.frequency)
+        speeds.append(r["speed_x"])
+        print(f"  simulated {r['sim_s']:.2f} s in {r['wall_s']:.3f} s wall -> {r['speed_x']:.0f}x real time; "
+              f"{r['samples']} samples in {r['blocks']} blocks, {r['bytes_per_s'] / 1e6:.2f} MB/s read and decoded")
+    print(f"  median {statistics.median(speeds):.0f}x, best {max(speeds):.0f}x real time (target >= 200x)")
 
 
 if __name__ == "__main__":
