@@ -47,7 +47,8 @@ def valid_messages() -> list[tuple[str, Any]]:
         ("clear_fault", m.ClearFault()),
         ("sim_fixture_pose", m.SimFixture(m.FixtureKind.POSE, 30.0, -15.0, 0.0, 0.0, 0.0, 1)),
         ("sim_fixture_mass", m.SimFixture(m.FixtureKind.MASS, 0.0, 0.0, 0.981, 0.0, -0.4905, 0)),
-        ("info", m.Info(m.PROTOCOL_MAJOR, m.PROTOCOL_MINOR, "fin-sim 0.1.0+abcdef", "sim-pdms-1-10", 1000, 1000, 25, 250)),
+        ("info", m.Info(m.PROTOCOL_MAJOR, m.PROTOCOL_MINOR, "fin-sim 0.1.0+abcdef", "sim-pdms-1-10",
+                        1000, 1000, 25, 250)),
         ("ack", m.Ack(m.SetGait.TYPE, 3)),
         ("nack_out_of_range", m.Nack(m.SetGait.TYPE, 4, m.NackReason.OUT_OF_RANGE, m.State.IDLE)),
         ("status_fault", m.Status(m.State.FAULT, m.FaultFlag.WATCHDOG | m.FaultFlag.LIMIT, 2**40 + 7, 12)),
@@ -108,11 +109,11 @@ def main() -> None:
     """Write both vector files."""
     VECTOR_DIR.mkdir(exist_ok=True)
     valid = []
-    for i, (name, msg) in enumerate(valid_messages()):
+    for i, (name, msg) in enumerate(valid_messages()):  # fields as decoded: floats exactly as binary32
         seq = (i * 37) & 0xFF
         valid.append({
             "name": name, "type": msg.NAME, "type_id": msg.TYPE, "seq": seq,
-            "fields": msg.to_dict(), "payload_hex": msg.encode().hex(),
+            "fields": type(msg).decode(msg.encode()).to_dict(), "payload_hex": msg.encode().hex(),
             "hex": encode_frame(msg.TYPE, seq, msg.encode()).hex(),
         })
     doc = {"protocol": {"major": m.PROTOCOL_MAJOR, "minor": m.PROTOCOL_MINOR}, "vectors": valid}
