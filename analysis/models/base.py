@@ -8,6 +8,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from analysis.kinematics import BACKWARD_EXTRA_DEG, PITCH_LEAD_AT_ZERO_SPO_DEG
+
 N_INPUTS = 5  # GAIT_COLUMNS: frequency, stroke and pitch amplitudes, stroke-pitch offset, direction
 N_OUTPUTS = 2  # thrust_n, power_w
 ANGLE_SCALE_DEG = 55.0  # commanded angle time series are divided by this (the table's largest amplitude)
@@ -64,8 +66,8 @@ class ForwardNet(nn.Module):
 class CommandedSeries(nn.Module):
     """The commanded stroke and pitch angles over one cycle, at bin centres, from raw gait values (torch, batched).
 
-    stroke = Phi sin(2 pi p), pitch = Theta sin(2 pi p + delta + pi * direction), as fin_gait.c commands them;
-    returns (B, steps, 2), divided by ANGLE_SCALE_DEG.
+    stroke = Phi sin(2 pi p), pitch = Theta sin(2 pi p + delta), delta = 90 deg + SPO (+ 180 deg backward): the
+    convention of analysis.kinematics and fin_gait.c. Returns (B, steps, 2), divided by ANGLE_SCALE_DEG.
     """
 
     def __init__(self, steps: int) -> None:
@@ -78,7 +80,7 @@ class CommandedSeries(nn.Module):
         """(B, 5) -> (B, steps, 2)."""
         stroke = raw[:, 1:2] / ANGLE_SCALE_DEG
         pitch = raw[:, 2:3] / ANGLE_SCALE_DEG
-        delta = torch.deg2rad(raw[:, 3:4]) + math.pi * raw[:, 4:5]
+        delta = torch.deg2rad(raw[:, 3:4] + PITCH_LEAD_AT_ZERO_SPO_DEG + BACKWARD_EXTRA_DEG * raw[:, 4:5])
         s = stroke * self.sin_p
         p = pitch * (self.sin_p * torch.cos(delta) + self.cos_p * torch.sin(delta))
         return torch.stack((s, p), dim=-1)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from functools import cached_property
@@ -15,7 +14,6 @@ from analysis.gait_space import GAIT_COLUMNS, in_holdout
 
 TARGETS = ("thrust_n", "power_w")
 NOISE_COLUMNS = ("thrust_std_n", "power_std_w")
-CHECKSUMMED_TABLES = ("gaits.parquet", "histories.parquet")
 
 
 class DatasetError(ValueError):
@@ -23,16 +21,18 @@ class DatasetError(ValueError):
 
 
 def dataset_checksum(root: Path) -> str:
-    """SHA-256 over the bytes of gaits.parquet and histories.parquet (what the models read), in that order."""
-    h = hashlib.sha256()
-    for name in CHECKSUMMED_TABLES:
-        path = root / name
-        if path.exists():
-            h.update(name.encode())
-            with path.open("rb") as fh:
-                for block in iter(lambda: fh.read(1 << 20), b""):
-                    h.update(block)
-    return h.hexdigest()
+    """The dataset's checksum as analysis.dataset defines it (SHA-256 over meta.json's table checksums).
+
+    Imported here, not at module level, so that loading a model for prediction never imports the extraction stack.
+    """
+    from analysis.dataset import DatasetError as ExtractDatasetError
+    from analysis.dataset import dataset_checksum as checksum
+
+    try:
+        return checksum(root)
+    except (ExtractDatasetError, KeyError, AttributeError) as exc:
+        raise DatasetError(f"{root / 'meta.json'}: no usable table checksums ({exc}); re-run `finbench extract`") \
+            from None
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.gait_space import GAIT_COLUMNS, attainable, paper_table
+from analysis.kinematics import commanded_angles, pitch_phase_deg
 
 #: per material: thrust gain, backward-thrust ratio, power gain (calibrated loosely to DESIGN.md section 4)
 MATERIALS = {"rigid": (0.55, 0.75, 1.25), "pdms-1-10": (0.95, 0.35, 1.05), "pdms-1-20": (0.75, 0.45, 1.1)}
@@ -104,11 +105,12 @@ def write_synthetic_dataset(
     cyc_p = tr.power_w[:, None] + tr.power_sigma_w[:, None] * rng.standard_normal((n, N_CYCLES))
     used = np.array([c + 1 in USED_CYCLES for c in range(N_CYCLES)])
     phase = (np.arange(bins) + 0.5) / bins
-    delta = np.radians(g.stroke_pitch_offset_deg.to_numpy()) + np.pi * g.direction.to_numpy()
-    lag = 0.05 * g.frequency_hz.to_numpy()
+    delta = np.radians(pitch_phase_deg(g.stroke_pitch_offset_deg.to_numpy(), g.direction.to_numpy()))
+    lag = 0.05 * g.frequency_hz.to_numpy()  # the servos trail the command a little
     w = 2 * np.pi * phase[None, :]
-    stroke_h = tr.stroke_achieved_deg[:, None] * np.sin(w - lag[:, None])
-    pitch_h = tr.pitch_achieved_deg[:, None] * np.sin(w + delta[:, None] - lag[:, None])
+    stroke_h, pitch_h = commanded_angles(tr.stroke_achieved_deg[:, None], tr.pitch_achieved_deg[:, None],
+                                         g.stroke_pitch_offset_deg.to_numpy()[:, None], g.direction.to_numpy()[:, None],
+                                         phase[None, :] - lag[:, None] / (2 * np.pi))
     wave_t = (0.7 * np.abs(tr.thrust_n) + 0.02)[:, None] * np.sin(2 * w + delta[:, None])
     wave_p = 0.5 * np.cos(2 * w - lag[:, None])
 
@@ -147,7 +149,7 @@ def write_synthetic_dataset(
     table["attainable"] = attainable(g.frequency_hz, g.stroke_amplitude_deg, g.pitch_amplitude_deg)
     table["measured_stroke_amplitude_deg"] = tr.stroke_achieved_deg
     table["measured_pitch_amplitude_deg"] = tr.pitch_achieved_deg
-    table["measured_phase_offset_deg"] = g.stroke_pitch_offset_deg.to_numpy() + 180.0 * g.direction.to_numpy()
+    table["measured_phase_offset_deg"] = g.stroke_pitch_offset_deg.to_numpy()  # same convention as commanded
     table["thrust_n"] = ut.mean(axis=1)
     table["lift_n"] = 0.1 * table["thrust_n"]
     table["side_n"] = 0.0
@@ -170,10 +172,10 @@ def write_synthetic_dataset(
     meta = {
         "format_version": 1,
         "software_version": "synthetic",
-        "source_recordings": [],
         "settings": {"cycles": N_CYCLES, "cycles_used": list(USED_CYCLES), "bins": bins, "seed": seed},
-        "tables": {name: {"sha256": _sha256(out / name)}
-                   for name in ("gaits.parquet", "cycles.parquet", "histories.parquet")},
+        "sources": {},
+        "tables": {name: _sha256(out / f"{name}.parquet") for name in ("gaits", "cycles", "histories")},
+        "flags": ["unattainable"],
         "synthetic": {"material": material, "note": "tests/analysis/synthetic_dataset.py analytic fin"},
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
