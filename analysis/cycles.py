@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import signal
@@ -33,8 +34,12 @@ def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.nd
     """Zero-phase Butterworth low-pass (sosfiltfilt): no delay, so averages and phases are not biased."""
     if len(x) < 3 * (order + 1) * 2 or cutoff_hz >= fs / 2:
         return np.asarray(x, dtype=float)
-    sos = signal.butter(order, cutoff_hz, fs=fs, output="sos")
-    return signal.sosfiltfilt(sos, np.asarray(x, dtype=float))
+    return signal.sosfiltfilt(_butter(order, float(cutoff_hz), float(fs)), np.asarray(x, dtype=float))
+
+
+@lru_cache(maxsize=64)
+def _butter(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
+    return signal.butter(order, cutoff_hz, fs=fs, output="sos")
 
 
 def upward_crossings(t: np.ndarray, x: np.ndarray, hysteresis: float) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from mcap_protobuf.decoder import DecoderFactory
 from protocol.messages import SAMPLE_DTYPE
 
 METADATA_NAME = "finbench"
+#: the topics extraction reads (the raw byte channels are for replay)
+TOPICS = ("/fin/samples", "/fin/events", "/fin/truth", "/fin/tare", "/fin/link", "/fin/gait")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SAMPLE_FIELDS = SAMPLE_DTYPE.names
 
@@ -89,8 +92,9 @@ def _samples(blocks: list[Any]) -> tuple[np.ndarray, np.ndarray, dict[str, np.nd
     t0 = np.repeat(np.fromiter((b.t0_us for b in blocks), np.float64, len(blocks)), counts)
     period = np.repeat(np.fromiter((b.period_us for b in blocks), np.float64, len(blocks)), counts)
     offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    total = int(counts.sum())
     raw = {
-        name: np.concatenate([np.asarray(getattr(b, name), dtype=SAMPLE_DTYPE[name]) for b in blocks])
+        name: np.fromiter(chain.from_iterable(getattr(b, name) for b in blocks), SAMPLE_DTYPE[name], total)
         for name in SAMPLE_FIELDS
     }
     index = first + offset
@@ -122,7 +126,7 @@ def _read_seeking(path: Path, col: _Collector) -> dict[str, str]:
         if reader.get_summary() is None:
             raise RecordingError(f"{path}: recording has no summary section; re-record the gait")
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        for _, channel, _, decoded in reader.iter_decoded_messages(log_time_order=False):
+        for _, channel, _, decoded in reader.iter_decoded_messages(topics=list(TOPICS), log_time_order=False):
             col.add(channel.topic, decoded)
     return meta.get(METADATA_NAME, {})
 

@@ -15,9 +15,8 @@ import pytest
 from bench import journal as jn
 from bench import recording
 from bench.recorder import sha256_of
-from bench.transport import fin_sim_path
 
-pytestmark = pytest.mark.skipif(not fin_sim_path().exists(), reason="fin-sim not built: make -C firmware host")
+pytestmark = pytest.mark.usefixtures("fin_sim")
 
 ROOT = Path(__file__).resolve().parents[2]
 # max_sample_loss is generous: fin-sim currently drops SAMPLES blocks around commands (reported to firmware).

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bench.device import Device, NackError
-from bench.transport import TransportError, fin_sim_path, open_link
+from bench.transport import TransportError, open_link
 from protocol.messages import (
     Direction,
     Estop,
@@ -25,7 +25,7 @@ from protocol.messages import (
     Stop,
 )
 
-pytestmark = pytest.mark.skipif(not fin_sim_path().exists(), reason="fin-sim not built: run `make -C firmware host`")
+pytestmark = pytest.mark.usefixtures("fin_sim")
 
 POT_DEG_PER_COUNT = 270.0 / 65536.0  # nominal scaling, firmware/sim/sensors.toml
 
