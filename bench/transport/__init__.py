@@ -1,0 +1,53 @@
+"""Device URLs -> byte links: the only Python package that opens ports (DESIGN rule 1); one module per scheme.
+
+URLs (DESIGN rule 4):
+  /dev/ttyACM0, COM3, or any pyserial URL (loop://, spy://...)    a real fin controller     (serial_port.py)
+  sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pty          (sim.py)
+  replay://RECORDING                                                 a recording as the device (replay.py)
+  can://INTERFACE/CHANNEL?node=N                                     the controller over CAN    (can.py)
+Each scheme module defines `open_url(url) -> Link`; it is imported only when its scheme is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from urllib.parse import urlsplit
+
+from bench.transport.base import Link, TransportError
+from bench.transport.serial_port import SerialLink
+from bench.transport.sim import SimLink, SimProcess, fin_sim_path, parse_sim_url, sim_materials, wait_closed
+
+#: URL scheme -> module with open_url(url); "" is a plain serial device path
+SCHEME_MODULES = {
+    "": "bench.transport.serial_port",
+    "loop": "bench.transport.serial_port",
+    "spy": "bench.transport.serial_port",
+    "socket": "bench.transport.serial_port",
+    "rfc2217": "bench.transport.serial_port",
+    "hwgrep": "bench.transport.serial_port",
+    "alt": "bench.transport.serial_port",
+    "sim": "bench.transport.sim",
+    "replay": "bench.transport.replay",
+    "can": "bench.transport.can",
+}
+SCHEMES = ("serial path", "sim://", "replay://", "can://")
+
+__all__ = [
+    "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "fin_sim_path", "open_link",
+    "parse_sim_url", "sim_materials", "wait_closed",
+]
+
+
+def open_link(url: str) -> Link:
+    """Opens the byte link a device URL names; a one-line TransportError for an unknown or unavailable scheme."""
+    scheme = urlsplit(url).scheme if "://" in url else ""
+    module_name = SCHEME_MODULES.get(scheme)
+    if module_name is None:
+        raise TransportError(f"unknown device URL scheme '{scheme}://' in {url} (valid: {', '.join(SCHEMES)})")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        raise TransportError(f"{scheme}:// is not available in this build: {url}") from None
+    return module.open_url(url)
