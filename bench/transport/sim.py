@@ -1,10 +1,5 @@
-"""Byte links from device URLs: serial ports and the simulated bench (sim://); the only Python code that opens ports.
+"""sim://MATERIAL?seed=S&speed=X: fin-sim (firmware core + plant) launched on a pseudo-terminal, opened with pyserial.
 
-URLs (DESIGN rule 4):
-  /dev/ttyACM0, COM3, or any pyserial URL (loop://, spy://...)    a real fin controller
-  sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pseudo-terminal (launched here)
-  replay://RECORDING                                                 a recording answering as the device did (later)
-  can://CHANNEL                                                      the controller over CAN (later)
 Faults (byte loss, corruption, stalls) will be URL options of sim:// or of a fault proxy (DESIGN rule 5); options
 not listed in SIM_OPTIONS are refused by name now.
 """
@@ -16,35 +11,17 @@ import select
 import subprocess
 import time
 from pathlib import Path
-from typing import Protocol
 from urllib.parse import parse_qsl, urlsplit
 
-import serial
+from bench.transport.base import Link, TransportError
+from bench.transport.serial_port import SerialLink
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 MATERIALS_DIR = REPO / "firmware" / "sim" / "materials"
 FIN_SIM_DEFAULT = REPO / "firmware" / "build" / "fin-sim"
-SCHEMES = ("serial path", "sim://", "replay://", "can://")
 
 #: sim:// query options -> fin-sim command-line option
 SIM_OPTIONS = {"seed": "--seed", "speed": "--speed", "grace_ms": "--grace-ms", "window_blocks": "--window-blocks"}
-
-
-class TransportError(RuntimeError):
-    """A device URL could not be opened; the message is one line naming the problem and the fix."""
-
-
-class Link(Protocol):
-    """A byte link to a device, pyserial-style: read(size) waits at most `timeout` seconds for the first byte."""
-
-    url: str
-    timeout: float | None
-
-    @property
-    def in_waiting(self) -> int: ...
-    def read(self, size: int = 1) -> bytes: ...
-    def write(self, data: bytes) -> int | None: ...
-    def close(self) -> None: ...
 
 
 def sim_materials(materials_dir: Path = MATERIALS_DIR) -> list[str]:
@@ -55,38 +32,6 @@ def sim_materials(materials_dir: Path = MATERIALS_DIR) -> list[str]:
 def fin_sim_path() -> Path:
     """The fin-sim executable: $FINBENCH_FIN_SIM or firmware/build/fin-sim in this checkout."""
     return Path(os.environ.get("FINBENCH_FIN_SIM", FIN_SIM_DEFAULT))
-
-
-class SerialLink:
-    """A pyserial port (a device path or a pyserial URL), with the URL it was opened from."""
-
-    def __init__(self, url: str, port: str | None = None, timeout: float = 0.1) -> None:
-        self.url = url
-        try:
-            self._ser = serial.serial_for_url(port or url, baudrate=1_000_000, timeout=timeout)
-        except (serial.SerialException, ValueError) as exc:
-            raise TransportError(f"cannot open {port or url}: {exc}") from None
-
-    @property
-    def timeout(self) -> float | None:
-        return self._ser.timeout
-
-    @timeout.setter
-    def timeout(self, value: float | None) -> None:
-        self._ser.timeout = value
-
-    @property
-    def in_waiting(self) -> int:
-        return self._ser.in_waiting
-
-    def read(self, size: int = 1) -> bytes:
-        return self._ser.read(size)
-
-    def write(self, data: bytes) -> int | None:
-        return self._ser.write(data)
-
-    def close(self) -> None:
-        self._ser.close()
 
 
 class SimProcess:
@@ -167,17 +112,10 @@ def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
     return material, options
 
 
-def open_link(url: str) -> Link:
-    """Opens the byte link a device URL names."""
-    scheme = urlsplit(url).scheme if "://" in url else ""
-    if scheme == "sim":
-        material, options = parse_sim_url(url)
-        return SimLink(url, material, options)
-    if scheme in ("replay", "can"):
-        raise TransportError(f"{scheme}:// is not implemented yet (a later issue): {url}")
-    if scheme in ("", "loop", "spy", "socket", "rfc2217", "hwgrep", "alt"):
-        return SerialLink(url)
-    raise TransportError(f"unknown device URL scheme '{scheme}://' in {url} (valid: {', '.join(SCHEMES)})")
+def open_url(url: str) -> SimLink:
+    """Launch fin-sim for a sim:// URL and open its pseudo-terminal."""
+    material, options = parse_sim_url(url)
+    return SimLink(url, material, options)
 
 
 def wait_closed(link: Link, timeout: float = 5.0) -> None:
