@@ -12,6 +12,7 @@ from bench import __version__
 #: command name -> ("module:attribute" of its click command, one-line help). Modules load only when their
 #: command runs, so `finbench --help` never imports torch or the recorder.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("bench.demo:demo", "The main job: simulated campaigns -> dataset -> models -> closed loop -> report."),
     "decode": ("bench.cli_decode:decode", "Decode a raw serial byte capture to JSON lines."),
     "sim": ("bench.cli_sim:sim", "Start the simulated bench on a pseudo-terminal and print its port."),
     "campaign": ("bench.cli_campaign:campaign", "Write or check a campaign file (campaign init / check)."),
