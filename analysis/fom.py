@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 from numpy.typing import ArrayLike
 
 #: distance from the stroke axis to the fin tip (m): root offset 0.03125 + span 0.15 (DESIGN.md section 4)
@@ -31,3 +32,46 @@ def efficiency_loss(
     """L_eta = |T_target - T_pred| v / P (Eq. fom6): thrust error made non-dimensional by the gait's power."""
     err = np.abs(np.asarray(target_n, float) - np.asarray(predicted_n, float))
     return figure_of_merit(err, power_w, velocity_m_s)
+
+
+def r_tip_from(meta: dict | None = None, gaits: pd.DataFrame | None = None,
+               r_tip_m: float | None = None) -> tuple[float, str]:
+    """(r_tip in m, where it came from): the dataset's fin geometry if it has one, else `r_tip_m`, else R_TIP_M.
+
+    Looked for in a gaits column `r_tip_m` (one value), meta.json's `fin.r_tip_m` or `fin_geometry.r_tip_m`
+    (campaign metadata carried by the extraction), in that order.
+    """
+    if gaits is not None and "r_tip_m" in gaits.columns:
+        values = gaits["r_tip_m"].dropna().unique()
+        if len(values) == 1:
+            return float(values[0]), "dataset (gaits.r_tip_m)"
+    for key in ("fin", "fin_geometry"):
+        section = (meta or {}).get(key)
+        if isinstance(section, dict) and section.get("r_tip_m") is not None:
+            return float(section["r_tip_m"]), f"dataset (meta.json {key}.r_tip_m)"
+    if r_tip_m is not None:
+        return float(r_tip_m), "command line (--r-tip)"
+    return R_TIP_M, "default (root offset 0.03125 m + span 0.15 m)"
+
+
+def add_fom_columns(gaits: pd.DataFrame, r_tip_m: float = R_TIP_M) -> pd.DataFrame:
+    """A copy of a gaits table with the figure of merit added, measured amplitude first, commanded beside it.
+
+    Columns: `tip_speed_m_s` (Eq. fom4 with the MEASURED stroke amplitude), `tip_speed_commanded_m_s`,
+    `figure_of_merit` (Eq. fom1, v = 1 m/s), `figure_of_merit_tip` (v = measured tip speed) and
+    `figure_of_merit_tip_commanded` (v from the commanded amplitude: outside Eq. 1 it inflates exactly the gaits that
+    fail to reach their amplitude). Without a `measured_stroke_amplitude_deg` column the measured ones are NaN.
+    """
+    out = gaits.copy()
+    f = out["frequency_hz"].to_numpy(float)
+    if "measured_stroke_amplitude_deg" in out.columns:
+        measured = out["measured_stroke_amplitude_deg"].to_numpy(float)
+    else:
+        measured = np.full(len(out), np.nan)
+    out["tip_speed_m_s"] = tip_speed(measured, f, r_tip_m)
+    out["tip_speed_commanded_m_s"] = tip_speed(out["stroke_amplitude_deg"].to_numpy(float), f, r_tip_m)
+    out["figure_of_merit"] = figure_of_merit(out["thrust_n"], out["power_w"])
+    out["figure_of_merit_tip"] = figure_of_merit(out["thrust_n"], out["power_w"], out["tip_speed_m_s"])
+    out["figure_of_merit_tip_commanded"] = figure_of_merit(out["thrust_n"], out["power_w"],
+                                                           out["tip_speed_commanded_m_s"])
+    return out
