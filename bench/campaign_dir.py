@@ -14,9 +14,10 @@ from bench import __version__, recording
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import journal as jn
+from bench.device import DeviceError, DeviceLost
 from bench.recorder import final_name, sha256_of
 from bench.runner import UI, Context, DeviceFaulted, Runner
-from bench.session import DeviceLost, DeviceRefused, Link
+from bench.transport import Link
 
 CAMPAIGN_COPY = "campaign.toml"
 
@@ -156,14 +157,14 @@ def _run(c: cp.Campaign, steps: list[cp.GaitStep], out_dir: Path, journal: jn.Jo
             runner.reconnect()
         if clear_fault:
             runner.clear_fault()
-        info = runner.session.info if runner.session else None
+        info = runner.device.info if runner.device else None
         journal.session("start", device=c.device, device_id=info.device_id if info else "",
                         firmware_build_id=info.firmware_build_id if info else "", todo=len(steps))
         result = runner.run(steps)
     except DeviceFaulted as exc:
         runner.stop_actuators()
         return _halt(journal, out_dir, f"campaign stopped: {exc}", 2)
-    except (DeviceLost, DeviceRefused, OSError) as exc:
+    except (DeviceError, OSError) as exc:  # lost for good, refused, wrong protocol version
         journal.session("halted", reason=str(exc))
         return _halt(journal, out_dir, f"campaign halted: {exc}", 2)
     finally:

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from bench import calibration as cal
-from bench.session import DeviceLost, Session
+from bench.device import Device, DeviceError
 
 #: the procedure: (channel, unit, reference values the technician sets); masses as the force they exert (N)
 PROCEDURE: list[tuple[str, str, list[float]]] = [
@@ -23,17 +23,19 @@ G = 9.81
 ZERO_CHANNELS = ("stroke_current", "pitch_current")
 
 
-def mean_counts(session: Session, channel: str, samples: int) -> float:
+def mean_counts(device: Device, channel: str, samples: int) -> float:
     """Average `samples` samples of one channel (raw counts) from the device's stream."""
     from protocol.messages import Samples
 
     values: list[np.ndarray] = []
     got = 0
     while got < samples:
-        for r in session.pump():
-            if isinstance(r.message, Samples):
-                values.append(r.message.samples[channel].astype(np.float64))
-                got += len(r.message.samples)
+        f = device.next_frame(timeout=device.reply_timeout_s)
+        if f is None:
+            raise DeviceError("no samples from the device")
+        if isinstance(f.message, Samples):
+            values.append(f.message.samples[channel].astype(np.float64))
+            got += len(f.message.samples)
     return float(np.concatenate(values)[:samples].mean())
 
 
@@ -51,9 +53,9 @@ def calibrate(device: str, out: Path, samples: int) -> None:
                                    "message posing the fin / hanging masses), which does not exist yet; use a "
                                    "serial device")
     try:
-        session = Session(open_link(device))
-        info = session.hello()
-    except (TransportError, DeviceLost) as exc:
+        session = Device.attach(open_link(device))
+        info = session.connect()
+    except (TransportError, DeviceError) as exc:
         raise click.ClickException(str(exc)) from None
     channels: dict[str, cal.ChannelCal] = {}
     try:

@@ -1,13 +1,17 @@
-"""Device client over a byte link: HELLO/INFO, commands with ACK/NACK, heartbeats, and the incoming frame stream.
+"""Device client over a byte link: HELLO/INFO, commands with ACK/NACK, lockstep heartbeats, raw tap, frame stream.
 
-Single-threaded on purpose: frames are read only while the caller asks for them (next_frame, frames, request), and
-one HEARTBEAT goes out for every SAMPLES block the caller has *consumed* (taken from next_frame), written before the
-next command or read so the byte order is fixed by the script, not by how reads happen to split.
+Single-threaded on purpose: frames are read only while the caller asks for them (next_received, next_frame,
+request), and one HEARTBEAT goes out for every SAMPLES block the caller has *consumed* (taken from the queue),
+written before the next command or read so the byte order is fixed by the script, not by how reads happen to split.
 Against fin-sim in lockstep this is the pacing contract (firmware/README.md): the simulation runs a few blocks ahead
 of the heartbeats it has received and applies commands only at those points, so a host that stops consuming stops
 the simulation (backpressure), a host that goes away trips the watchdog in simulated time, and a scripted session
-gives the same bytes at any speed. A wall-clock keep-alive (`heartbeat_s`, on by default for real ports, off for
-sim:// where it would make timing depend on the wall clock) feeds the watchdog while the caller waits.
+gives the same bytes at any speed. A command is written before the heartbeat that would release the next block,
+never after a speculative one. A wall-clock keep-alive (`heartbeat_s`, 100 ms by default for real ports, off for
+sim:// where it would make timing depend on the wall clock) feeds a real board's watchdog while the caller waits.
+
+`tap(direction, data, time_ns)` sees every byte written ("tx") and read ("rx") with the host's wall clock, and each
+received frame carries the wall time its last chunk arrived (Received.time_ns): what the recorder stores.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 from bench.transport import Link, open_link
@@ -34,9 +39,16 @@ from protocol.messages import (
     Status,
 )
 
+Tap = Callable[[str, bytes, int], None]  #: (direction "tx" / "rx", bytes, host wall time in ns)
+KEEPALIVE_S = 0.1  #: wall-clock heartbeat period while waiting on a real port
+
 
 class DeviceError(RuntimeError):
-    """The device did not answer as the protocol says (timeout, closed link)."""
+    """The device did not answer as the protocol says."""
+
+
+class DeviceLost(DeviceError):
+    """The link failed (port gone, fin-sim exited) or the device stopped answering."""
 
 
 class VersionMismatch(DeviceError):
@@ -52,6 +64,18 @@ class NackError(DeviceError):
         super().__init__(f"device refused {command}: {self.reason} (in state {self.state})")
 
 
+@dataclass(frozen=True)
+class Received:
+    """A decoded frame and the host wall time (ns) the read that completed it returned."""
+
+    time_ns: int
+    frame: Frame
+
+    @property
+    def message(self) -> Any:
+        return self.frame.message
+
+
 def _name(enum_cls: Any, value: int) -> str:
     try:
         return enum_cls(value).name
@@ -59,29 +83,41 @@ def _name(enum_cls: Any, value: int) -> str:
         return str(value)
 
 
+def is_sim_url(url: str) -> bool:
+    """Whether a device URL names the simulated bench (lockstep: no wall-clock heartbeats)."""
+    return url.startswith("sim://")
+
+
 class Device:
     """A fin controller (or fin-sim, or later a replay) behind a link."""
 
-    def __init__(self, link: Link, heartbeat_s: float | None = 0.1, reply_timeout_s: float = 10.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, link: Link, heartbeat_s: float | None = KEEPALIVE_S, reply_timeout_s: float = 10.0,
+                 clock: Callable[[], float] = time.monotonic, wall_ns: Callable[[], int] = time.time_ns) -> None:
         self.link = link
         self.heartbeat_s = heartbeat_s
         self.reply_timeout_s = reply_timeout_s
         self.read_timeout_s = 0.02
-        self.clock = clock
+        self.clock, self.wall_ns = clock, wall_ns
         self.encoder = FrameEncoder()
         self.decoder = FrameDecoder()
         self.info: Info | None = None
+        self.tap: Tap | None = None
         self.heartbeats_sent = 0
         self._owed = 0  # heartbeats for consumed SAMPLES blocks, not yet written
-        self._inbox: deque[Frame] = deque()
+        self._inbox: deque[Received] = deque()
         self._t0 = clock()
         self._last_hb = clock()
 
     @classmethod
+    def attach(cls, link: Link, keepalive_s: float | None = KEEPALIVE_S, **kwargs: Any) -> Device:
+        """A client on an open link; the wall-clock keep-alive only where the link is not the lockstep sim://."""
+        url = getattr(link, "url", "")
+        return cls(link, heartbeat_s=None if is_sim_url(url) else keepalive_s, **kwargs)
+
+    @classmethod
     def open(cls, url: str, connect: bool = True, **kwargs: Any) -> Device:
         """Opens the link a URL names (bench.transport) and, by default, says HELLO."""
-        if url.startswith("sim://"):
+        if is_sim_url(url):
             kwargs.setdefault("heartbeat_s", None)
         dev = cls(open_link(url), **kwargs)
         if connect:
@@ -99,7 +135,34 @@ class Device:
         self.close()
 
     def close(self) -> None:
-        self.link.close()
+        try:
+            self.link.close()
+        except OSError:
+            pass
+
+    # ---------------------------------------------------------------- bytes
+
+    def _write(self, data: bytes) -> None:
+        try:
+            self.link.write(data)
+        except (OSError, ValueError) as exc:
+            raise DeviceLost(f"write to {getattr(self.link, 'url', 'the device')} failed: {exc}") from exc
+        if self.tap is not None:
+            self.tap("tx", data, self.wall_ns())
+
+    def _read(self) -> bytes:
+        try:
+            if self.link.timeout != self.read_timeout_s:  # pyserial reconfigures the port on every change
+                self.link.timeout = self.read_timeout_s
+            data = self.link.read(max(1, self.link.in_waiting))
+            more = self.link.in_waiting if data else 0
+            if more:
+                data += self.link.read(more)
+        except (OSError, ValueError) as exc:
+            raise DeviceLost(f"read from {getattr(self.link, 'url', 'the device')} failed: {exc}") from exc
+        if data and self.tap is not None:
+            self.tap("rx", data, self.wall_ns())
+        return data
 
     # ---------------------------------------------------------------- sending
 
@@ -107,7 +170,7 @@ class Device:
         """Frames and writes a message (after the heartbeats owed); returns its sequence number."""
         data = self._owed_heartbeats()
         seq = self.encoder.seq
-        self.link.write(data + self.encoder.encode(message))
+        self._write(data + self.encoder.encode(message))
         return seq
 
     def heartbeat(self) -> None:
@@ -128,38 +191,48 @@ class Device:
         self._owed = 0
         return data
 
-    def _consumed(self, frame: Frame) -> Frame:
-        if isinstance(frame.message, Samples):
-            self._owed += 1
-        return frame
+    def flush(self) -> None:
+        """Writes the heartbeats owed for consumed blocks now (they otherwise go with the next command or read)."""
+        owed = self._owed_heartbeats()
+        if owed:
+            self._write(owed)
 
     # ---------------------------------------------------------------- receiving
 
-    def _pump(self) -> list[Frame]:
-        """Reads what arrives within read_timeout_s; one heartbeat per SAMPLES block, and one on the wall timer."""
-        owed = self._owed_heartbeats()
-        if owed:
-            self.link.write(owed)
-        if self.link.timeout != self.read_timeout_s:  # pyserial reconfigures the port on every change
-            self.link.timeout = self.read_timeout_s
-        data = self.link.read(max(1, self.link.in_waiting))
-        more = self.link.in_waiting
-        if data and more:
-            data += self.link.read(more)
-        frames = self.decoder.feed(data) if data else []
+    def _pump(self) -> list[Received]:
+        """Reads what arrives within read_timeout_s (after the heartbeats owed); the keep-alive on real ports."""
+        self.flush()
+        data = self._read()
+        now = self.wall_ns()
+        frames = [Received(now, f) for f in self.decoder.feed(data)] if data else []
         if self.heartbeat_s is not None and self.clock() - self._last_hb >= self.heartbeat_s:
             self.heartbeat()
         return frames
 
-    def next_frame(self, timeout: float = 1.0) -> Frame | None:
-        """The next unsolicited frame (SAMPLES, EVENT, STATUS, SIM_TRUTH, TARE_RESULT...), or None after timeout."""
+    def _consumed(self, r: Received) -> Received:
+        if isinstance(r.frame.message, Samples):
+            self._owed += 1
+        return r
+
+    def next_received(self, timeout: float = 1.0) -> Received | None:
+        """The next unsolicited frame with its receive time, or None after `timeout` seconds."""
         deadline = self.clock() + timeout
         while not self._inbox:
-            left = deadline - self.clock()
-            if left <= 0:
+            if deadline - self.clock() <= 0:
                 return None
             self._inbox.extend(self._pump())
         return self._consumed(self._inbox.popleft())
+
+    def next_frame(self, timeout: float = 1.0) -> Frame | None:
+        """The next unsolicited frame (SAMPLES, EVENT, STATUS, SIM_TRUTH, TARE_RESULT...), or None after timeout."""
+        r = self.next_received(timeout)
+        return None if r is None else r.frame
+
+    def drain(self) -> list[Received]:
+        """Takes every frame already queued (read but not yet consumed), without reading more."""
+        out = [self._consumed(r) for r in self._inbox]
+        self._inbox.clear()
+        return out
 
     def frames(self, timeout: float = 1.0) -> Iterator[Frame]:
         """Frames as they come, until none arrives for `timeout` seconds."""
@@ -192,7 +265,7 @@ class Device:
         return reply
 
     def status(self, timeout: float | None = None) -> Status:
-        """GET_STATUS -> STATUS."""
+        """GET_STATUS -> STATUS (the first STATUS read after asking)."""
         self.send(GetStatus())
         return self._wait_reply(lambda m: isinstance(m, Status), "GET_STATUS", timeout)
 
@@ -213,22 +286,17 @@ class Device:
         return reply
 
     def _wait_reply(self, match: Callable[[Any], bool], what: str, timeout: float | None) -> Any:
-        deadline = self.clock() + (self.reply_timeout_s if timeout is None else timeout)
+        limit = self.reply_timeout_s if timeout is None else timeout
+        deadline = self.clock() + limit
         while self.clock() < deadline:
             frames = self._pump()
-            for i, f in enumerate(frames):
-                if match(f.message):
+            for i, r in enumerate(frames):
+                if match(r.frame.message):
                     self._inbox.extend(frames[i + 1:])
-                    return f.message
-                self._inbox.append(f)
-        raise DeviceError(f"no answer to {what} within {self.reply_timeout_s if timeout is None else timeout:g} s")
+                    return r.frame.message
+                self._inbox.append(r)
+        raise DeviceLost(f"no answer to {what} within {limit:g} s; is this a fin controller, and is it powered?")
 
     def stats(self) -> dict[str, int]:
         """Link error counters (framing, length, crc, unknown_type, sequence_gap), frames and heartbeats."""
         return {**self.decoder.summary(), "heartbeats_sent": self.heartbeats_sent, "queued": len(self._inbox)}
-
-    def flush(self) -> None:
-        """Writes the heartbeats owed for consumed blocks now (they otherwise go with the next command or read)."""
-        owed = self._owed_heartbeats()
-        if owed:
-            self.link.write(owed)

@@ -10,7 +10,7 @@ import numpy as np
 
 from bench.calibration import Calibration, ChannelCal, nominal
 from bench.campaign import GaitStep
-from bench.session import Received
+from bench.device import Received
 from protocol.messages import SAMPLE_DTYPE, Samples
 
 FLUSH_SAMPLES = 250  #: samples buffered before one send_columns call (4 per second at 1 kHz)

@@ -13,8 +13,9 @@ from bench import __version__
 from bench import journal as jn
 from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
+from bench.device import Device, DeviceError, DeviceLost, Received
 from bench.recorder import Finished, GaitRecorder, fault_names
-from bench.session import DeviceLost, DeviceRefused, Link, Received, Session
+from bench.transport import Link
 from protocol.messages import (
     PROTOCOL_MAJOR,
     PROTOCOL_MINOR,
@@ -36,6 +37,7 @@ from protocol.messages import (
 
 ALL_CHANNELS = 0xFF
 FAULT_EVENTS = {EventKind.FAULT, EventKind.ESTOP, EventKind.WATCHDOG_TRIP}
+REPLY_TIMEOUT_S = 5.0  #: wall seconds for an ACK / INFO / STATUS before the link counts as lost
 STALL_S = 5.0  #: wall seconds without any sample before the link counts as lost
 BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0, 8.0)  #: reconnect waits; after the last one the campaign halts
 
@@ -110,12 +112,13 @@ class Runner:
 
     def __init__(self, ctx: Context, journal: jn.Journal, state: jn.JournalState) -> None:
         self.ctx, self.journal, self.state = ctx, journal, state
-        self.session: Session | None = None
+        self.device: Device | None = None
         self.step: GaitStep | None = None
         self.attempt = Attempt()
         self.recorder: GaitRecorder | None = None
         self.stop_after_gait = False
         self.ran = 0
+        self._dropped_at_start = 0  #: the device's STATUS.samples_dropped when the current attempt began
 
     # ------------------------------------------------------------------ connection
 
@@ -123,43 +126,28 @@ class Runner:
         """Open the link, HELLO/INFO (version check), clear nothing silently, CONFIGURE."""
         c = self.ctx.campaign
         link = self.ctx.open_link(self.ctx.device_url)
-        session = Session(link, heartbeat_s=min(0.05, c.watchdog_ms / 4000))
-        self.session = session
+        device = Device.attach(link, keepalive_s=min(0.1, c.watchdog_ms / 4000), reply_timeout_s=REPLY_TIMEOUT_S)
+        self.device = device
         try:
-            info = session.hello(self._on_message)
-            status = self._status()
+            info = device.connect()
+            status = device.status()
             if status.state in (State.FAULT, State.ESTOP):
                 raise DeviceFaulted(f"device {info.device_id} is in {State(status.state).name} "
                                     f"({fault_names(status.fault_flags) or 'no flags'}); clear the cause, then "
                                     "`finbench resume DIR --clear-fault`")
             if status.state != State.IDLE:
-                session.command(Stop(), self._on_message)
-            session.command(Configure(sample_rate_hz=c.sample_rate_hz, channels=ALL_CHANNELS,
-                                      block_samples=c.block_samples, watchdog_ms=c.watchdog_ms), self._on_message)
+                device.request(Stop())
+            device.request(Configure(sample_rate_hz=c.sample_rate_hz, channels=ALL_CHANNELS,
+                                     block_samples=c.block_samples, watchdog_ms=c.watchdog_ms))
+            self._dropped_at_start = status.samples_dropped
         except BaseException:
-            session.close()
-            self.session = None
+            device.close()
+            self.device = None
             raise
 
     def clear_fault(self) -> None:
-        assert self.session is not None
-        self.session.command(ClearFault(), self._on_message)
-
-    def _status(self) -> Status:
-        """GET_STATUS is answered with a STATUS (no ACK)."""
-        assert self.session is not None
-        got: list[Status] = []
-        self.session.send(GetStatus())
-        deadline = time.monotonic() + self.session.reply_timeout_s
-        while not got and time.monotonic() < deadline:
-            for r in self.session.pump():
-                if isinstance(r.message, Status):
-                    got.append(r.message)
-                else:
-                    self._on_message(r)
-        if not got:
-            raise DeviceLost("no STATUS answer to GET_STATUS")
-        return got[-1]
+        assert self.device is not None
+        self.device.request(ClearFault())
 
     def reconnect(self) -> None:
         """Reopen the link with backoff; raise DeviceLost after the last try."""
@@ -177,17 +165,17 @@ class Runner:
                          "and the port, then `finbench resume DIR`")
 
     def disconnect(self) -> None:
-        if self.session is not None:
-            self.session.close()
-            self.session = None
+        if self.device is not None:
+            self.device.close()
+            self.device = None
 
     def stop_actuators(self) -> None:
         """Best effort STOP (the device ramps out); errors are swallowed: the link may already be gone."""
-        if self.session is None:
+        if self.device is None:
             return
         try:
-            self.session.command(Stop(), lambda r: None)
-        except (DeviceLost, DeviceRefused):
+            self.device.request(Stop())
+        except DeviceError:
             pass
 
     # ------------------------------------------------------------------ messages
@@ -215,7 +203,6 @@ class Runner:
             elif m.kind in FAULT_EVENTS:
                 raise DeviceFaulted(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
         elif isinstance(m, Status):
-            a.dropped_device = m.samples_dropped
             if m.state in (State.FAULT, State.ESTOP):
                 raise DeviceFaulted(f"device entered {State(m.state).name} ({fault_names(m.fault_flags)})")
         elif isinstance(m, TareResult):
@@ -225,8 +212,10 @@ class Runner:
                 observer(self.step, r)
 
     def _pump(self) -> None:
-        assert self.session is not None
-        for r in self.session.pump():
+        """Consumes the next frame (one HEARTBEAT per SAMPLES block, by bench.device), then stall and Ctrl-C checks."""
+        assert self.device is not None
+        r = self.device.next_received(timeout=0.1)
+        if r is not None:
             self._on_message(r)
         if time.monotonic() - self.attempt.last_sample_wall > STALL_S:
             raise DeviceLost(f"no samples for {STALL_S:g} s")
@@ -244,17 +233,35 @@ class Runner:
                 raise DeviceLost(f"{what} did not happen within {device_limit_s:g} s of device time")
 
     def _wait_device(self, seconds: float) -> None:
+        """Consumes frames for `seconds` of device time, counted from the newest sample (or the attempt's first)."""
+        self._wait(lambda: self.attempt.first_index is not None, 60, "the first sample")
         start = self.attempt.device_us
         self._wait(lambda: self.attempt.device_us - start >= seconds * 1e6, seconds + 60, "rest")
 
     def _command(self, msg: Any) -> None:
-        assert self.session is not None
-        self.session.command(msg, self._on_message)
+        """Sends a command and waits for its ACK; frames read meanwhile stay queued, in order, for _pump."""
+        assert self.device is not None
+        self.device.request(msg)
+
+    def _status(self) -> Status:
+        """GET_STATUS: every frame up to the first STATUS read after asking goes through _on_message."""
+        assert self.device is not None
+        for r in self.device.drain():  # frames read before asking
+            self._on_message(r)
+        self.device.send(GetStatus())
+        deadline = time.monotonic() + self.device.reply_timeout_s
+        while time.monotonic() < deadline:
+            r = self.device.next_received(timeout=0.1)
+            if r is not None:
+                self._on_message(r)
+                if isinstance(r.message, Status):
+                    return r.message
+        raise DeviceLost("no STATUS answer to GET_STATUS")
 
     # ------------------------------------------------------------------ one gait
 
     def metadata(self, step: GaitStep) -> dict[str, Any]:
-        c, info = self.ctx.campaign, self.session.info if self.session else None
+        c, info = self.ctx.campaign, self.device.info if self.device else None
         return {
             "campaign_id": c.campaign_id, "material": c.material, "fin_id": c.fin_id, "operator": c.operator,
             "gait": step.to_dict(), "gait_id": step.gait_id,
@@ -272,8 +279,9 @@ class Runner:
         rec = GaitRecorder(self.ctx.out_dir, step.gait_id, self.metadata(step),
                            {"campaign.toml": ("application/toml", c.source_text.encode())}, time.time_ns())
         self.recorder = rec
-        assert self.session is not None
-        self.session.tap = rec.raw
+        assert self.device is not None
+        self.device.tap = rec.raw
+        errors_at_start = self._link_errors_since({})
         try:
             rec.gait(step.to_dict(), c.cycles, time.time_ns())
             self._wait_device(c.rest_s)
@@ -290,9 +298,12 @@ class Runner:
             self._wait(lambda: self.attempt.done, (c.cycles + 3) / g.frequency_hz + 30, "GAIT_DONE")
             self._wait_device(c.settle_s)
             self._command(Stop())
+            status = self._status()  # also takes what STOP's wait left queued: this gait's frames stay in its file
             a = self.attempt
             lost = a.expected() - a.received
-            stats = {**self.session.decoder.errors, "frames_lost": self.session.decoder.frames_lost,
+            a.dropped_device = status.samples_dropped - self._dropped_at_start
+            self._dropped_at_start = status.samples_dropped
+            stats = {**self._link_errors_since(errors_at_start),
                      "samples_expected": a.expected(), "samples_received": a.received, "samples_lost": lost,
                      "samples_dropped_device": a.dropped_device}
             rec.link_stats(stats, time.time_ns())
@@ -308,12 +319,19 @@ class Runner:
             self._keep_failed(rec, attempt)
             raise
         finally:
-            if self.session is not None:
-                self.session.tap = None
+            if self.device is not None:
+                self.device.tap = None
             self.recorder = None
             self.step = None
             if not rec._closed:
                 rec.abort()
+
+    def _link_errors_since(self, before: dict[str, int]) -> dict[str, int]:
+        """Decoder error counts and frames lost since `before` (an earlier result; {} for the totals)."""
+        assert self.device is not None
+        d = self.device.decoder
+        now = {**d.errors, "frames_lost": d.frames_lost}
+        return {k: v - before.get(k, 0) for k, v in now.items()}
 
     def _keep_failed(self, rec: GaitRecorder, attempt: int) -> None:
         """Publish a failed attempt's recording as evidence under DIR/failed/ (never under a final name)."""

@@ -19,7 +19,6 @@ from bench.recorder import sha256_of
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
 ROOT = Path(__file__).resolve().parents[2]
-# max_sample_loss is generous: fin-sim currently drops SAMPLES blocks around commands (reported to firmware).
 CAMPAIGN = """
 [campaign]
 material = "pdms-1-10"
@@ -32,7 +31,6 @@ block_samples = 20
 cycles = {cycles}
 rest_s = 0.2
 settle_s = 0.2
-max_sample_loss = 0.2
 [grid]
 frequency_hz = [1.5, 2.0]
 stroke_amplitude_deg = [15, 25, 40]
