@@ -1,8 +1,14 @@
-"""Reads one per-gait MCAP recording (docs/architecture.md) into numpy arrays, refusing truncated or foreign files."""
+"""The one reader of per-gait MCAP recordings (docs/architecture.md): samples as numpy, side channels, wire bytes.
+
+Extraction reads the default topic set fast; `wire=True` adds every raw byte chunk with its host log time (replay),
+`validate=True` reads every message and checks the counts against the file's summary (the bench's integrity check),
+`recover=True` reads a truncated file as far as its last complete chunk. bench.recording wraps this module.
+"""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from itertools import chain
 from pathlib import Path
@@ -18,11 +24,12 @@ from protocol.messages import SAMPLE_DTYPE
 METADATA_NAME = "finbench"
 #: the topics extraction reads (the raw byte channels are for replay)
 TOPICS = ("/fin/samples", "/fin/events", "/fin/truth", "/fin/tare", "/fin/link", "/fin/gait")
+WIRE_TOPICS = ("/raw/tx", "/raw/rx")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SAMPLE_FIELDS = SAMPLE_DTYPE.names
 
 
-class RecordingError(Exception):
+class RecordingError(ValueError):
     """A recording cannot be used; the message names the file, the problem and the fix."""
 
 
@@ -41,6 +48,11 @@ class Recording:
     truth: list[dict[str, Any]] = field(default_factory=list)
     link: dict[str, int] = field(default_factory=dict)
     recovered: bool = False
+    status: list[dict[str, Any]] = field(default_factory=list)
+    attachments: dict[str, bytes] = field(default_factory=dict)  #: name -> data (e.g. campaign.toml)
+    message_counts: dict[str, int] = field(default_factory=dict)  #: topic -> messages read
+    messages: dict[str, list[Any]] = field(default_factory=dict)  #: side topic -> decoded protobuf messages
+    wire: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)  #: "tx"/"rx" -> [(log_time_ns, chunk)]
 
     @property
     def calibration(self) -> dict[str, Any]:
@@ -54,27 +66,56 @@ class Recording:
             return 0
         return int(self.index[-1] - self.index[0] + 1 - len(np.unique(self.index)))
 
+    def wire_bytes(self, direction: str) -> bytes:
+        """The whole byte stream of one direction ("tx" host->device, "rx" device->host); needs wire=True."""
+        return b"".join(data for _, data in self.wire.get(direction, []))
+
+    def sample_rows(self) -> np.ndarray:
+        """The samples as SAMPLE_DTYPE rows in index order (the wire layout)."""
+        rows = np.zeros(len(self.index), SAMPLE_DTYPE)
+        for name in SAMPLE_FIELDS:
+            rows[name] = self.raw[name]
+        return rows
+
 
 def _proto_dict(msg: Any) -> dict[str, Any]:
     return {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}
 
 
 class _Collector:
-    def __init__(self) -> None:
+    def __init__(self, wire: bool) -> None:
         self.blocks: list[Any] = []
         self.events: list[dict[str, Any]] = []
         self.truth: list[dict[str, Any]] = []
+        self.status: list[dict[str, Any]] = []
         self.tare: dict[str, float] | None = None
         self.link: dict[str, int] = {}
         self.gait: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self.messages: dict[str, list[Any]] = {}
+        self.wire: dict[str, list[tuple[int, bytes]]] = {"tx": [], "rx": []} if wire else {}
+        self.want_wire = wire
 
-    def add(self, topic: str, msg: Any) -> None:
+    def needs_decoding(self, topic: str) -> bool:
+        return self.want_wire or topic not in WIRE_TOPICS
+
+    def add(self, topic: str, msg: Any, log_time_ns: int) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if msg is None:
+            return
         if topic == "/fin/samples":
             self.blocks.append(msg)
-        elif topic == "/fin/events":
+            return
+        if topic in WIRE_TOPICS:
+            self.wire[topic[5:]].append((log_time_ns, msg.data))
+            return
+        self.messages.setdefault(topic, []).append(msg)
+        if topic == "/fin/events":
             self.events.append(_proto_dict(msg))
         elif topic == "/fin/truth":
             self.truth.append(_proto_dict(msg))
+        elif topic == "/fin/status":
+            self.status.append(_proto_dict(msg))
         elif topic == "/fin/tare":
             self.tare = _proto_dict(msg)
         elif topic == "/fin/link":
@@ -114,24 +155,49 @@ def _check_magic(path: Path) -> None:
         raise RecordingError(f"{path}: not an MCAP file (bad magic); is it a recording?")
     if tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC):
         raise RecordingError(
-            f"{path}: truncated recording (the writer stopped before finishing); "
-            "it is skipped; read what was written with --recover"
+            f"{path}: truncated recording (the writer did not finish; re-run this gait); "
+            "read what was written with --recover"
         )
 
 
-def _read_seeking(path: Path, col: _Collector) -> dict[str, str]:
+def _decoded(messages: Iterable[tuple[Any, Any, Any]], col: _Collector) -> Iterator[tuple[str, Any, int]]:
+    """(topic, decoded message or None when not needed, log time) with one cached decoder per channel."""
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
+    for schema, channel, message in messages:
+        topic = channel.topic
+        if not col.needs_decoding(topic):
+            yield topic, None, message.log_time
+            continue
+        decoder = decoders.get(channel.id)
+        if decoder is None:
+            decoder = decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+        yield topic, decoder(message.data), message.log_time
+
+
+def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validate: bool) -> dict[str, str]:
     _check_magic(path)
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        if reader.get_summary() is None:
+        summary = reader.get_summary()
+        if summary is None:
             raise RecordingError(f"{path}: recording has no summary section; re-record the gait")
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        for _, channel, _, decoded in reader.iter_decoded_messages(topics=list(TOPICS), log_time_order=False):
-            col.add(channel.topic, decoded)
+        col.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+        for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
+            col.add(topic, msg, log_time)
+    if validate:
+        if summary.statistics is None:
+            raise RecordingError(f"{path}: no message statistics in the summary (the writer did not finish); "
+                                 "re-run this gait")
+        expected = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+        if {k: v for k, v in expected.items() if v} != col.counts:
+            raise RecordingError(f"{path}: message counts differ from the summary ({col.counts} vs {expected}); "
+                                 "the file is damaged: re-run this gait")
     return meta.get(METADATA_NAME, {})
 
 
-def _read_recover(path: Path, col: _Collector) -> dict[str, str]:
+def _read_recover(path: Path, col: _Collector, topics: list[str] | None) -> dict[str, str]:
     meta: dict[str, str] = {}
     with open(path, "rb") as fh:
         reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()])
@@ -144,30 +210,44 @@ def _read_recover(path: Path, col: _Collector) -> dict[str, str]:
     with open(path, "rb") as fh:
         reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()])
         try:
-            for _, channel, _, decoded in reader.iter_decoded_messages(log_time_order=False):
-                col.add(channel.topic, decoded)
+            for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
+                col.add(topic, msg, log_time)
         except (McapError, EOFError, ValueError):
             pass  # the torn tail of a crashed writer
     return meta
 
 
-def read_recording(path: str | Path, recover: bool = False) -> Recording:
+def read_recording(path: str | Path, recover: bool = False, *, wire: bool = False, validate: bool = False,
+                   topics: Iterable[str] | None = None) -> Recording:
     """Read a recording; raise RecordingError (one line, naming file and fix) if it is unusable.
 
-    With recover=True a truncated file is read as far as its last complete chunk (for diagnosis only).
+    topics: the channels to read (default: the extraction set, plus the raw byte channels with `wire`; every
+    channel with `validate`). wire: keep every /raw/tx and /raw/rx chunk with its log time. validate: read every
+    message and refuse a file whose counts differ from its summary. recover: read a truncated file as far as its
+    last complete chunk (for diagnosis only; no summary, so no validation).
     """
     path = Path(path)
-    col = _Collector()
+    col = _Collector(wire)
+    chosen: list[str] | None
+    if validate:
+        chosen = None
+    elif topics is not None:
+        chosen = list(topics) + (list(WIRE_TOPICS) if wire else [])
+    else:
+        chosen = list(TOPICS) + (list(WIRE_TOPICS) if wire else [])
+    col.attachments = {}
     try:
-        meta = _read_recover(path, col) if recover else _read_seeking(path, col)
+        meta = _read_recover(path, col, chosen) if recover else _read_seeking(path, col, chosen, validate)
     except RecordingError:
         raise
-    except (McapError, EOFError, ValueError, OSError) as exc:
-        raise RecordingError(f"{path}: not a readable MCAP recording ({exc}); re-record the gait") from None
+    except (McapError, EOFError, ValueError, OSError, KeyError) as exc:
+        raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: {exc}); "
+                             "re-run this gait") from None
     if not meta:
         raise RecordingError(
             f"{path}: no '{METADATA_NAME}' metadata: not a finbench recording (made by another tool?)"
         )
     index, t_us, raw = _samples(col.blocks)
     gait = col.gait or json.loads(meta.get("gait", "{}"))
-    return Recording(path, meta, gait, index, t_us, raw, col.events, col.tare, col.truth, col.link, recover)
+    return Recording(path, meta, gait, index, t_us, raw, col.events, col.tare, col.truth, col.link, recover,
+                     col.status, col.attachments, col.counts, col.messages, col.wire)
