@@ -22,6 +22,8 @@ def targets() -> dict[Path, Callable[[Definition], str]]:
     except ModuleNotFoundError:
         return out
     out.update({ROOT / rel: fn for rel, fn in codegen_c.targets().items()})
+    codegen_can = importlib.import_module("protocol.codegen_can")  # the CAN mapping's constants ([can])
+    out.update({ROOT / rel: fn for rel, fn in codegen_can.targets().items()})
     return out
 
 

@@ -8,7 +8,7 @@
 #include "fin_status.h"
 
 #define FIN_PROTOCOL_MAJOR 1
-#define FIN_PROTOCOL_MINOR 1
+#define FIN_PROTOCOL_MINOR 2
 #define FIN_MAX_PAYLOAD 1024
 #define FIN_HEADER_SIZE 4
 #define FIN_CRC_SIZE 4
