@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bench import journal as jn
@@ -65,6 +66,11 @@ def _check_dir(out: Path, total: int) -> jn.JournalState:
         assert rec.metadata["firmware_build_id"].startswith("fin-sim")
         cycles = set(rec.samples["cycle"].tolist())
         assert {1, 2, 3, 4} <= cycles
+        link = rec.messages["/fin/link"][-1]  # lockstep: nothing lost, nothing dropped, at the default threshold
+        assert entry.samples_lost == 0 and link.samples_lost == 0 and link.samples_dropped_device == 0
+        assert link.samples_received == link.samples_expected == len(rec.samples)
+        assert link.crc == 0 and link.sequence_gap == 0
+        assert np.all(np.diff(rec.sample_index) == 1)
     return state
 
 
@@ -75,6 +81,21 @@ def test_small_campaign_completes(tmp_path: Path) -> None:
     _check_dir(tmp_path / "d", 6)
     s = finbench("status", "d", cwd=tmp_path)
     assert s.returncode == 0 and "done: 6" in s.stdout and "all gaits done" in s.stdout
+
+
+def test_same_seed_same_samples_and_no_loss_at_max_speed(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path)
+    for out in ("a", "b"):
+        r = finbench("run", str(campaign), "--out", out, "--yes", cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    first, second = _check_dir(tmp_path / "a", 6), _check_dir(tmp_path / "b", 6)
+    for gait_id, entry in first.gaits.items():
+        a = recording.read(tmp_path / "a" / entry.file, with_raw=False)
+        b = recording.read(tmp_path / "b" / second.gaits[gait_id].file, with_raw=False)
+        assert np.array_equal(a.sample_index, b.sample_index)
+        assert np.array_equal(a.samples, b.samples)  # every decoded field of every sample
+        events = [[(e.kind, e.sample_index) for e in r.messages["/fin/events"]] for r in (a, b)]
+        assert events[0] == events[1] and len(events[0]) > 4
 
 
 def _kill_when(proc: subprocess.Popen[str], out: Path, running_index: int, timeout: float = 120) -> None:

@@ -248,3 +248,36 @@ def test_bad_urls_name_the_problem():
         open_link("sim://rigid?loss=0.1")
     with pytest.raises(TransportError, match="unknown device URL scheme 'foo://'"):
         open_link("foo://x")
+
+
+def _gaps(blocks: list[Samples]) -> int:
+    """Samples missing between consecutive SAMPLES blocks (by sample index)."""
+    return sum(b.first_index - (a.first_index + len(a.samples)) for a, b in zip(blocks, blocks[1:], strict=False))
+
+
+def _stall_reading(url: str, stall_s: float = 2.0) -> tuple[int, int]:
+    """Runs a gait, stops reading for `stall_s` wall seconds (longer than the pty holds), reads on; (gaps, dropped)."""
+    with Device.open(url) as d:
+        d.request(gait(cycles=50))
+        d.request(Start())
+        s = read(d, Stream(), until=is_event(EventKind.GAIT_STARTED))
+        time.sleep(stall_s)  # a slow host: nothing read, no heartbeats
+        resumed = s.blocks[-1].first_index if s.blocks else 0
+        read(d, s, until=lambda m: isinstance(m, Samples) and m.first_index > resumed + 3000)
+        status = d.status()
+        return _gaps(s.blocks), status.samples_dropped
+
+
+def test_slow_host_in_lockstep_loses_no_sample():
+    # the grace runs out (the host is silent), fin-sim runs on and the watchdog trips in simulated time, but a full
+    # pty makes simulated time wait: in lockstep no block is ever dropped
+    gaps, dropped = _stall_reading("sim://rigid?seed=1&speed=max&grace_ms=300")
+    assert gaps == 0 and dropped == 0
+
+
+def test_real_time_pacing_drops_what_a_slow_host_misses_and_counts_it():
+    # speed=1 behaves as the board: it does not wait for the host, so a host that stops reading loses samples, and
+    # every one of them is counted in STATUS.samples_dropped
+    gaps, dropped = _stall_reading("sim://rigid?seed=1&speed=1")
+    assert gaps > 0
+    assert dropped == gaps

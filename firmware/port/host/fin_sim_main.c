@@ -194,7 +194,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "fin-sim: could not load material %s\n", path);
         return 2;
     }
-    if (host_link_open(&g_sim.link, o.grace_ms) != 0) {
+    if (host_link_open(&g_sim.link) != 0) {
         fprintf(stderr, "fin-sim: openpty failed: %s\n", strerror(errno));
         return 1;
     }
@@ -212,7 +212,10 @@ int main(int argc, char **argv)
     host_pace_t pace;
     host_pace_init(&pace, o.speed);
     host_truth_t truth = {0};
-    bool lockstep = true, had_session = false;
+    /* --speed 1 is the board: real time, no waiting for heartbeats, output the host does not take is dropped and
+       counted (STATUS.samples_dropped). Every other speed is lockstep and never drops a sample. */
+    const bool realtime = o.speed == 1.0;
+    bool lockstep = !realtime, had_session = false;
     int credit = 0;
     fin_device_info_t info;
     fin_device_get_info(&dev, &info);
@@ -225,29 +228,27 @@ int main(int argc, char **argv)
             horizon(&dev, &g_sim.link, false, o.grace_ms); /* before a session, time stands still */
             fin_device_get_info(&dev, &info);
         }
-        if (info.session && !had_session) { /* a session opened: a fresh lockstep window */
+        if (info.session && !had_session && !realtime) { /* a session opened: a fresh lockstep window */
             lockstep = true;
             credit = window_blocks(&o, &info);
             blocks_seen = info.blocks_sent;
         }
         if (info.session) {
             credit -= (int)(info.blocks_sent - blocks_seen);
-            if (!lockstep && info.heartbeats != hb_seen) { /* the host is back: lockstep again */
+            if (!lockstep && !realtime && info.heartbeats != hb_seen) { /* the host is back: lockstep again */
                 lockstep = true;
                 credit = window_blocks(&o, &info);
             }
-            if (g_sim.link.write_stalled) lockstep = false;
             while (lockstep && credit <= 0) {
                 if (horizon(&dev, &g_sim.link, true, o.grace_ms)) credit++;
-                else lockstep = false;
+                else lockstep = false; /* a silent host: run on (the watchdog counts), still never dropping */
             }
             fin_device_get_info(&dev, &info);
             if (!lockstep) {
                 host_link_pull(&g_sim.link, 0);
                 host_link_release_all(&g_sim.link);
             }
-            g_sim.link.blocking_writes = lockstep;
-            g_sim.link.write_stalled = false;
+            g_sim.link.blocking_writes = !realtime;
         }
         had_session = info.session;
         blocks_seen = info.blocks_sent;

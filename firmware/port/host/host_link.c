@@ -19,10 +19,9 @@ static int set_raw(int fd)
     return tcsetattr(fd, TCSANOW, &t);
 }
 
-int host_link_open(host_link_t *l, int grace_ms)
+int host_link_open(host_link_t *l)
 {
     memset(l, 0, sizeof *l);
-    l->grace_ms = grace_ms;
     l->blocking_writes = true;
     if (openpty(&l->master, &l->slave, l->slave_path, NULL, NULL) != 0) return -1;
     if (set_raw(l->master) != 0 || set_raw(l->slave) != 0) return -1;
@@ -126,12 +125,15 @@ size_t host_link_write(void *ctx, const uint8_t *buf, size_t len)
             l->closed = true;
             break;
         }
-        if (!l->blocking_writes) break;
+        if (!l->blocking_writes) break; /* real time: the core keeps the rest, or drops and counts samples */
+        /* lockstep: simulated time stands still until the host takes the bytes (or closes its end) */
         struct pollfd p = {.fd = l->master, .events = POLLOUT};
-        if (poll(&p, 1, l->grace_ms) <= 0) {
-            l->write_stalled = true;
+        int r = poll(&p, 1, -1);
+        if ((r < 0 && errno != EINTR) || (r > 0 && (p.revents & (POLLHUP | POLLERR)) && !(p.revents & POLLOUT))) {
+            l->closed = true;
             break;
         }
+        l->write_waits++;
     }
     return done;
 }

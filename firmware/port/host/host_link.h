@@ -20,14 +20,13 @@ typedef struct {
     size_t released;             /* bytes the core may read (lockstep releases up to a heartbeat) */
     size_t scanned;              /* bytes run through the scanner */
     fin_frame_decoder_t scanner; /* finds frame ends (heartbeats) in the input without applying anything */
-    bool blocking_writes;        /* lockstep: wait (up to grace_ms) for the host to take output */
-    int grace_ms;
-    bool write_stalled;          /* a write gave up after grace_ms */
+    bool blocking_writes;        /* wait for the host to take output (all but real-time pacing): never drop */
+    uint32_t write_waits;        /* times a write waited for the host to read (the host was slower) */
     bool closed;                 /* the host closed its end */
 } host_link_t;
 
-/* openpty, raw mode on both ends, non-blocking master. */
-int host_link_open(host_link_t *l, int grace_ms);
+/* openpty, raw mode on both ends, non-blocking master; writes block until changed with blocking_writes. */
+int host_link_open(host_link_t *l);
 void host_link_close(host_link_t *l);
 /* Reads what the host sent so far (waiting up to timeout_ms, 0 = no wait, -1 = forever). Returns bytes read,
    0 on timeout, -1 when the host closed. */
