@@ -25,8 +25,7 @@ enum { FIN_PORT_ACT_STROKE = 0, FIN_PORT_ACT_PITCH = 1, FIN_PORT_ACTUATORS = 2 }
 
 /* A port: function pointers plus an opaque context. The core calls nothing else that touches hardware.
  * Every function must return quickly (non-blocking); the core never waits on a port.
- * CAN (later issue): a port may add can_read / can_write beside the serial pair; the core will see it
- * as a second byte or frame link, so nothing here changes for serial-only ports. */
+ * CAN: see fin_port_can_t below; it is a second, optional seam, so nothing here changes for serial-only ports. */
 typedef struct {
     void *ctx;
     /* Monotonic time in microseconds since boot (from the port: SysTick on the MCU, simulated time on the host). */
@@ -41,5 +40,28 @@ typedef struct {
     size_t (*serial_read)(void *ctx, uint8_t *buf, size_t cap);
     size_t (*serial_write)(void *ctx, const uint8_t *buf, size_t len);
 } fin_port_t;
+
+/* CAN (optional, beside the serial pair): a port with a CAN controller fills a fin_port_can_t, and the core's
+ * fin_can_link (core/fin_can.h) turns it into serial_read / serial_write for the device, so serial-only ports and
+ * the functions above are unchanged. Frames are 29-bit extended data frames of up to 64 bytes. */
+#define FIN_PORT_CAN_MAX_DATA 64u
+#define FIN_PORT_CAN_FD 0x01u       /* flags: a CAN FD frame (with bit-rate switch where the controller can) */
+
+typedef struct {
+    uint32_t id;                    /* 29-bit identifier */
+    uint8_t len;                    /* data bytes: 0..8 classic, a valid FD length up to 64 */
+    uint8_t flags;                  /* FIN_PORT_CAN_* */
+    uint8_t data[FIN_PORT_CAN_MAX_DATA];
+} fin_port_can_frame_t;
+
+typedef struct {
+    void *ctx;
+    /* The same clock as fin_port_t.now_us (reassembly timeouts count it). */
+    uint64_t (*now_us)(void *ctx);
+    /* Non-blocking: FIN_OK and one received frame in *out, or FIN_PENDING when none is waiting. */
+    fin_status_t (*can_read)(void *ctx, fin_port_can_frame_t *out);
+    /* Non-blocking: FIN_OK queued for transmission, FIN_ERR_NOSPACE when the mailboxes are full (try later). */
+    fin_status_t (*can_write)(void *ctx, const fin_port_can_frame_t *frame);
+} fin_port_can_t;
 
 #endif /* FIN_PORT_H */
