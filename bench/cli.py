@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("analysis.cli_models:train", "Train forward models (gait -> thrust, power) on a dataset."),
     "evaluate": ("analysis.cli_models:evaluate", "Tabulate forward-model errors (test split, holdout) and runtime."),
     "interpolate": ("analysis.cli_models:interpolate", "Predict the paper's dense gait grid to Parquet."),
+    "report": ("analysis.cli_report:report", "Build the analyst's HTML report from a dataset (and models)."),
 }
 
 
