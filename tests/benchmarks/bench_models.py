@@ -79,18 +79,25 @@ def main() -> None:
     ap.add_argument("--datasets", nargs="*", type=Path, help="dataset directories (one material each)")
     ap.add_argument("--out", type=Path, default=None, help="work directory (default: a temporary one)")
     ap.add_argument("--quick", action="store_true", help="short training (smoke run of this script)")
+    ap.add_argument("--skip-train", action="store_true", help="reuse OUT/models and the datasets (re-measure only)")
     args = ap.parse_args()
     work = args.out or Path(tempfile.mkdtemp(prefix="bench_models_"))
     work.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, work {work}")
-    datasets = args.datasets or [write_synthetic_dataset(work / f"dataset_{m}", m, seed=i, bins=100)
-                                 for i, m in enumerate(MATERIALS)]
+    synthetic = [work / f"dataset_{m}" for m in MATERIALS]
+    if args.datasets:
+        datasets = args.datasets
+    elif args.skip_train:
+        datasets = synthetic
+    else:
+        datasets = [write_synthetic_dataset(synthetic[i], m, seed=i, bins=100) for i, m in enumerate(MATERIALS)]
     models = work / "models"
-    settings = TrainSettings(max_epochs=20 if args.quick else None, threads=1, device="cpu")
-    total = train_all(datasets, models, settings)
-    print(f"TRAINING all {len(FAMILIES)} families x {len(datasets)} materials, one thread: {total:.1f} s "
-          f"({total / 60:.1f} min; target <= 20 min)")
+    if not args.skip_train:
+        settings = TrainSettings(max_epochs=20 if args.quick else None, threads=1, device="cpu")
+        total = train_all(datasets, models, settings)
+        print(f"TRAINING all {len(FAMILIES)} families x {len(datasets)} materials, one thread: {total:.1f} s "
+              f"({total / 60:.1f} min; target <= 20 min)")
 
     data = load_material(datasets[0])
     x = data.x.astype(np.float32)

@@ -9,7 +9,6 @@ import pytest
 
 from analysis.models import FAMILIES
 from analysis.models.artifacts import save_model
-from analysis.models.base import ForwardNet
 from analysis.models.data import MaterialData, load_material
 from analysis.models.training import TrainSettings, train
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
@@ -44,7 +43,3 @@ def trained(data: MaterialData, tmp_path_factory: pytest.TempPathFactory) -> dic
         out["cards"][family] = save_model(model, data, report, models_dir)
     return out
 
-
-def trained_model(trained: dict[str, Any], family: str) -> ForwardNet:
-    """Typed accessor for one trained model."""
-    return trained["models"][family]
