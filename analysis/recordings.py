@@ -27,6 +27,8 @@ TOPICS = ("/fin/samples", "/fin/events", "/fin/truth", "/fin/tare", "/fin/link",
 WIRE_TOPICS = ("/raw/tx", "/raw/rx")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SAMPLE_FIELDS = SAMPLE_DTYPE.names
+#: one row per SAMPLES block, in file order (Recording.blocks)
+BLOCK_DTYPE = np.dtype([("first_index", "<i8"), ("t0_us", "<u8"), ("period_us", "<u4"), ("count", "<u4")])
 
 
 class RecordingError(ValueError):
@@ -53,6 +55,7 @@ class Recording:
     message_counts: dict[str, int] = field(default_factory=dict)  #: topic -> messages read
     messages: dict[str, list[Any]] = field(default_factory=dict)  #: side topic -> decoded protobuf messages
     wire: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)  #: "tx"/"rx" -> [(log_time_ns, chunk)]
+    blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, BLOCK_DTYPE))  #: the SAMPLES blocks, file order
 
     @property
     def calibration(self) -> dict[str, Any]:
@@ -122,6 +125,13 @@ class _Collector:
             self.link = _proto_dict(msg)
         elif topic == "/fin/gait":
             self.gait = _proto_dict(msg)
+
+
+def _block_table(blocks: list[Any]) -> np.ndarray:
+    table = np.zeros(len(blocks), BLOCK_DTYPE)
+    for i, b in enumerate(blocks):
+        table[i] = (b.first_index, b.t0_us, b.period_us, len(b.stroke_pot))
+    return table
 
 
 def _samples(blocks: list[Any]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -250,4 +260,4 @@ def read_recording(path: str | Path, recover: bool = False, *, wire: bool = Fals
     index, t_us, raw = _samples(col.blocks)
     gait = col.gait or json.loads(meta.get("gait", "{}"))
     return Recording(path, meta, gait, index, t_us, raw, col.events, col.tare, col.truth, col.link, recover,
-                     col.status, col.attachments, col.counts, col.messages, col.wire)
+                     col.status, col.attachments, col.counts, col.messages, col.wire, _block_table(col.blocks))

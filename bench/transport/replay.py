@@ -1,0 +1,127 @@
+"""replay://RECORDING?speed=X|max: a recording (campaign directory or one .mcap) answering as the device did.
+
+An in-process link: reads wait on the mock's absolute deadlines; each read call returns bytes of one recorded read
+chunk, so the host sees the chunks the recording's host saw. A command the recording does not hold raises
+TransportError from write() with one line naming the gait and the recording (after which STOP is still
+acknowledged, so the host can stop its actuators); a host that stops sending what the recording needs raises it
+from read() after `stall_s` seconds of waiting with everything delivered. docs/replay.md.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from urllib.parse import parse_qsl, urlsplit
+
+from bench.replay.mock import ReplayMock, ReplayRefused
+from bench.replay.script import ScriptError, load
+from bench.transport.base import TransportError
+
+REPLAY_OPTIONS = ("speed", "stall_s")
+STALL_S = 3.0  #: wall seconds the stream may wait for a host command once the host has everything before it
+
+
+def parse_replay_url(url: str) -> tuple[Path, float | None, float]:
+    """replay://PATH?speed=X|max&stall_s=S -> (path, speed or None for max, stall_s); one-line TransportError."""
+    parts = urlsplit(url)
+    path = Path(parts.netloc + parts.path)
+    if not str(path) or str(path) == ".":
+        raise TransportError(f"no recording in {url}: give replay://DIR (a campaign directory) or replay://FILE.mcap")
+    options = dict(parse_qsl(parts.query, keep_blank_values=True))
+    for key in options:
+        if key not in REPLAY_OPTIONS:
+            raise TransportError(f"unknown option '{key}' in {url} (valid: {', '.join(REPLAY_OPTIONS)})")
+    return path, parse_speed(options.get("speed", "1"), url), float(options.get("stall_s", STALL_S))
+
+
+def parse_speed(text: str, where: str) -> float | None:
+    """'max' -> None, a positive number -> float; TransportError otherwise."""
+    if text == "max":
+        return None
+    try:
+        speed = float(text)
+        if speed > 0:
+            return speed
+    except ValueError:
+        pass
+    raise TransportError(f"bad speed '{text}' in {where} (a positive number or max)")
+
+
+class ReplayLink:
+    """A Link (bench.transport.base) served by a ReplayMock."""
+
+    def __init__(self, url: str, mock: ReplayMock, stall_s: float = STALL_S,
+                 clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep) -> None:
+        self.url, self.mock, self.stall_s = url, mock, stall_s
+        self.timeout: float | None = 0.1
+        self.clock, self.sleep = clock, sleep
+        self._current = b""
+        self._stalled_since: float | None = None
+        self._closed = False
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes left of the chunk being read (the next chunk 'arrives' with the next read)."""
+        return len(self._current)
+
+    def read(self, size: int = 1) -> bytes:
+        """Up to `size` bytes of one recorded chunk, waiting at most `timeout` seconds for it to be due."""
+        if self._closed:
+            raise TransportError(f"{self.url}: read after close")
+        if not self._current:
+            self._current = self._wait_chunk()
+        out, self._current = self._current[:size], self._current[size:]
+        return out
+
+    def _wait_chunk(self) -> bytes:
+        end = None if self.timeout is None else self.clock() + self.timeout
+        while True:
+            now = self.clock()
+            data, wake = self.mock.poll(now)
+            if data:
+                self._stalled_since = None
+                return data
+            if data is not None:
+                continue  # an empty synthesized answer: look again
+            self._check_stall(now, wake)
+            if end is not None and now >= end:
+                return b""
+            until = min(x for x in (wake, end, now + 0.05) if x is not None)
+            if until > now:
+                self.sleep(until - now)
+
+    def _check_stall(self, now: float, wake: float | None) -> None:
+        blocked = self.mock.blocked_on() if wake is None else None
+        if blocked is None:
+            self._stalled_since = None
+            return
+        if self._stalled_since is None:
+            self._stalled_since = now
+        elif now - self._stalled_since >= self.stall_s:
+            self.mock.refused = blocked
+            raise TransportError(f"{blocked} (waited {self.stall_s:g} s)")
+
+    def write(self, data: bytes) -> int:
+        """Hand host bytes to the mock; TransportError (one line) when the recording does not hold a command."""
+        if self._closed:
+            raise TransportError(f"{self.url}: write after close")
+        try:
+            self.mock.host_bytes(bytes(data), self.clock())
+        except ReplayRefused as exc:
+            self.mock.refused = str(exc)
+            raise TransportError(str(exc)) from None
+        return len(data)
+
+    def close(self) -> None:
+        self._closed = True
+
+
+def open_url(url: str) -> ReplayLink:
+    """Load the recording a replay:// URL names and serve it in process."""
+    path, speed, stall_s = parse_replay_url(url)
+    try:
+        script = load(path, str(path))
+    except ScriptError as exc:
+        raise TransportError(str(exc)) from None
+    return ReplayLink(url, ReplayMock(script, speed), stall_s)
