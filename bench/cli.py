@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("bench.demo:demo", "The main job: simulated campaigns -> dataset -> models -> closed loop -> report."),
     "decode": ("bench.cli_decode:decode", "Decode a raw serial byte capture to JSON lines."),
     "sim": ("bench.cli_sim:sim", "Start the simulated bench on a pseudo-terminal and print its port."),
+    "replay": ("bench.cli_replay:replay", "Serve a recording as a device on a pseudo-terminal."),
     "campaign": ("bench.cli_campaign:campaign", "Write or check a campaign file (campaign init / check)."),
     "run": ("bench.cli_run:run", "Run a campaign against a device URL, recording every gait to MCAP."),
     "resume": ("bench.cli_run:resume", "Continue an interrupted campaign with exactly the gaits not done."),

@@ -178,7 +178,8 @@ class ReplayMock:
             holders = [g.gait_id for g in gaits if g.set_gait is not None and g.set_gait.encode() == f.payload]
             if holders:
                 return (f"{src}: the host asks for gait {asked} ({holders[0]}) but the recording's next gait is "
-                        f"{gait.gait_id}; a replay serves its gaits only in recorded order ({self.script.describe_gaits()})")
+                        f"{gait.gait_id}; a replay serves its gaits only in recorded order "
+                        f"({self.script.describe_gaits()})")
             return (f"{src}: the host asks for gait {asked}, which is not in the recording (next there: "
                     f"{gait.gait_id}; it holds {self.script.describe_gaits()})")
         return (f"{src}: the host sent {f.name} where the recording of gait {gait.gait_id} has {expected.name}; "
