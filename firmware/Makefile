@@ -12,6 +12,7 @@ all: host
 include core/core.mk
 -include sim/sim.mk
 -include port/host/host.mk
+-include port/host/bus.mk
 -include port/mcu/mcu.mk
 -include tests/tests.mk
 
