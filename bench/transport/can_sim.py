@@ -1,0 +1,67 @@
+"""fin-bus launched as a child process: several simulated fin nodes on one bus, an slcan adapter on a pty."""
+
+from __future__ import annotations
+
+import os
+import select
+import subprocess
+from pathlib import Path
+
+from bench.transport.base import TransportError
+from bench.transport.sim import MATERIALS_DIR, REPO
+
+FIN_BUS_DEFAULT = REPO / "firmware" / "build" / "fin-bus"
+
+
+def fin_bus_path() -> Path:
+    """The fin-bus executable: $FINBENCH_FIN_BUS or firmware/build/fin-bus in this checkout."""
+    return Path(os.environ.get("FINBENCH_FIN_BUS", FIN_BUS_DEFAULT))
+
+
+class FinBus:
+    """A running fin-bus: nodes {id: (material, seed)}, its slcan pty in `port`; url(node) names a node's link."""
+
+    def __init__(self, nodes: dict[int, tuple[str, int]], fd: bool = False, grace_ms: int | None = None) -> None:
+        exe = fin_bus_path()
+        if not exe.exists():
+            raise TransportError(f"{exe} not found: run `make -C firmware host` (or set FINBENCH_FIN_BUS)")
+        args = [str(exe), "--materials-dir", str(MATERIALS_DIR)]
+        for node, (material, seed) in nodes.items():
+            args += ["--node", f"{node}:{material}:{seed}"]
+        if fd:
+            args.append("--fd")
+        if grace_ms is not None:
+            args += ["--grace-ms", str(grace_ms)]
+        self.fd = fd
+        self.nodes = dict(nodes)
+        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert self.process.stdout is not None
+        ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
+        line = self.process.stdout.readline() if ready else ""
+        if not line.startswith("PORT "):
+            self.stop()
+            raise TransportError(f"fin-bus did not start: {line.strip() or 'no PORT line within 10 s'}")
+        self.port = line.split(None, 1)[1].strip()
+
+    def url(self, node: int) -> str:
+        """The can:// URL of one node on this bus."""
+        return f"can://slcan/{self.port}?node={node}" + ("&fd=1" if self.fd else "")
+
+    def stop(self) -> None:
+        """Terminates fin-bus (kills it if it does not exit within 5 s)."""
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream:
+                stream.close()
+
+    def __enter__(self) -> FinBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
