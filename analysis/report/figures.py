@@ -25,7 +25,7 @@ Y_LABEL = "commanded pitch amplitude Θ (deg)"
 METRICS = {
     "thrust_n": ("mean thrust F (N)", "viridis"),
     "power_w": ("mean power P (W)", "magma"),
-    "figure_of_merit_tip": ("figure of merit η = F v / P (-), v: tip speed, measured Φ", "viridis"),
+    "figure_of_merit_tip": ("figure of merit η = F v / P (-), v: tip speed (meas. Φ)", "viridis"),
     "figure_of_merit_tip_commanded": ("figure of merit η (-), v from commanded Φ", "viridis"),
     "figure_of_merit": ("figure of merit η (-), v = 1 m/s", "viridis"),
 }
