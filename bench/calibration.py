@@ -1,4 +1,4 @@
-"""Sensor calibration: per-channel gain and zero, the nominal default, line fits, dated files and an age check."""
+"""Sensor calibration: the reference-point procedure, per-channel gain and zero fits, nominal default, dated files."""
 
 from __future__ import annotations
 
@@ -23,6 +23,12 @@ NOMINAL: dict[str, tuple[str, float, float]] = {
     "supply": ("V", 0.0, 6.6 / 65536),
 }
 FORMAT_VERSION = 1
+G = 9.81  #: m/s^2: a reference mass m hung on an axis loads it with m * G newtons
+MAX_GAIN_DEVIATION = 0.2  #: a fitted gain this far from nominal means the reference points were not set
+APPROACH_DEG = 5.0  #: a pot point is approached from this far away, always from the side the sweep moves from
+POT_REFS_DEG = (-45.0, 0.0, 45.0)
+MASSES_G = (0.0, 250.0, 500.0)  #: up to 4.9 N: the span keeps zero drift during the sweep small against it
+ZERO_CHANNELS = ("stroke_current", "pitch_current")
 
 
 class CalibrationError(ValueError):
@@ -85,6 +91,61 @@ def fit_channel(name: str, counts: np.ndarray, reference: np.ndarray) -> Channel
     residual = reference - (counts * gain + intercept)
     return ChannelCal(NOMINAL[name][0], float(-intercept / gain), float(gain),
                       float(np.sqrt(np.mean(residual**2))), len(counts))
+
+
+@dataclass(frozen=True)
+class Point:
+    """One reference point: `channel` is set to `reference` (deg or N); `approach` +1 / -1 for a pot point reached
+    moving up / down (backlash), 0 for a load, and for the zero-current point (channel "current")."""
+
+    channel: str
+    reference: float
+    approach: int = 0
+
+    def instruction(self) -> str:
+        """What the technician is asked to do (one line)."""
+        if self.channel == "current":
+            return "unpower the motors (zero current)"
+        if self.approach:
+            way, side = ("up", "below") if self.approach > 0 else ("down", "above")
+            return f"set the {self.channel.split('_')[0]} to {self.reference:g} deg, moving {way} to it from {side}"
+        return f"hang {self.reference / G * 1000:.0f} g on the {self.channel[-1]} axis (0 = nothing)"
+
+
+def procedure() -> list[Point]:
+    """The points in order. Each pot is swept up then down, every point reached in the sweep's direction, so the
+    pot's backlash offsets the two sweeps equally and cancels in the fit; each load-cell axis gets 0, 250, 500, 250,
+    0 g, which cancels a linear zero drift in the fitted gain; then zero current with the motors unpowered."""
+    points: list[Point] = []
+    for pot in ("stroke_pot", "pitch_pot"):
+        points += [Point(pot, r, +1) for r in POT_REFS_DEG]
+        points += [Point(pot, r, -1) for r in reversed(POT_REFS_DEG)]
+    for axis in ("load_x", "load_y", "load_z"):
+        masses = list(MASSES_G) + list(reversed(MASSES_G[:-1]))
+        points += [Point(axis, m * G / 1000, 0) for m in masses]
+    return points + [Point("current", 0.0)]
+
+
+def fit_points(points: list[Point], counts: list[dict[str, float]], notes: dict[str, Any] | None = None,
+               created: str = "", device_id: str = "") -> Calibration:
+    """The calibration from the mean counts measured at each point (same order as `points`): a line per pot and
+    load-cell axis, the current zeros from the zero-current point, the nominal supply divider."""
+    channels: dict[str, ChannelCal] = {}
+    for name in ("stroke_pot", "pitch_pot", "load_x", "load_y", "load_z"):
+        idx = [i for i, pt in enumerate(points) if pt.channel == name]
+        c = fit_channel(name, np.array([counts[i][name] for i in idx]), np.array([points[i].reference for i in idx]))
+        deviation = c.gain / NOMINAL[name][2] - 1
+        if not abs(deviation) <= MAX_GAIN_DEVIATION:
+            raise CalibrationError(f"channel {name}: fitted gain {c.gain:.4g} is {deviation:+.0%} off nominal; were "
+                                   "the reference points really set? Nothing written; calibrate again")
+        channels[name] = c
+    zero = next(i for i, pt in enumerate(points) if pt.channel == "current")
+    for name in ZERO_CHANNELS:
+        unit, _, gain = NOMINAL[name]
+        channels[name] = ChannelCal(unit, counts[zero][name], gain, 0.0, 1)
+    unit, zero_counts, gain = NOMINAL["supply"]
+    channels["supply"] = ChannelCal(unit, zero_counts, gain)
+    return Calibration(channels, "", created, device_id, notes or {})
 
 
 def save(cal: Calibration, directory: str | Path, now: dt.datetime) -> Path:

@@ -1,85 +1,130 @@
-"""`finbench calibrate`: walk through the reference angles, masses and zero current, fit, write a dated file."""
+"""`finbench calibrate`: the reference points (sim: set by SIM_FIXTURE; else by the technician), fit, dated file."""
 
 from __future__ import annotations
 
 import datetime as dt
+from collections.abc import Callable
 from pathlib import Path
 
 import click
 import numpy as np
 
 from bench import calibration as cal
-from bench.device import Device, DeviceError
+from bench.device import Device, DeviceError, NackError
+from protocol.messages import FixtureKind, Samples, SimFixture
 
-#: the procedure: (channel, unit, reference values the technician sets); masses as the force they exert (N)
-PROCEDURE: list[tuple[str, str, list[float]]] = [
-    ("stroke_pot", "deg", [-45.0, 0.0, 45.0]),
-    ("pitch_pot", "deg", [-45.0, 0.0, 45.0]),
-    ("load_x", "N", [0.0, 0.981, 1.962]),
-    ("load_y", "N", [0.0, 0.981, 1.962]),
-    ("load_z", "N", [0.0, 0.981, 1.962]),
-]
-G = 9.81
-ZERO_CHANNELS = ("stroke_current", "pitch_current")
+SETTLE_SAMPLES = 50  #: samples skipped after a point is set (and the block that was being filled then)
+Setter = Callable[[cal.Point], None]
 
 
-def mean_counts(device: Device, channel: str, samples: int) -> float:
-    """Average `samples` samples of one channel (raw counts) from the device's stream."""
-    from protocol.messages import Samples
-
-    values: list[np.ndarray] = []
-    got = 0
+def mean_counts(device: Device, samples: int, skip: int = SETTLE_SAMPLES) -> dict[str, float]:
+    """Mean raw counts of every channel over `samples` samples taken after the point was set: frames read before
+    are dropped, then the first block (it may have begun earlier) and `skip` samples more."""
+    device.drain()
+    rows: list[np.ndarray] = []
+    got, first = 0, True
     while got < samples:
         f = device.next_frame(timeout=device.reply_timeout_s)
         if f is None:
-            raise DeviceError("no samples from the device")
-        if isinstance(f.message, Samples):
-            values.append(f.message.samples[channel].astype(np.float64))
-            got += len(f.message.samples)
-    return float(np.concatenate(values)[:samples].mean())
+            raise DeviceError("no samples from the device; is it streaming?")
+        if not isinstance(f.message, Samples) or first:
+            first = first and not isinstance(f.message, Samples)
+            continue
+        block = f.message.samples[min(skip, len(f.message.samples)):]
+        skip = max(0, skip - len(f.message.samples))
+        rows.append(block)
+        got += len(block)
+    data = np.concatenate(rows)[:samples]
+    return {name: float(data[name].astype(np.float64).mean()) for name in data.dtype.names or ()}
+
+
+def fixture_setter(device: Device) -> Setter | None:
+    """SIM_FIXTURE answers the prompts when the device has the simulated fixture; None when it NACKs it (a real
+    controller: UNKNOWN_COMMAND)."""
+    try:
+        device.request(SimFixture(kind=FixtureKind.RELEASE))
+    except NackError as exc:
+        if exc.reason == "UNKNOWN_COMMAND":
+            return None
+        raise
+
+    def pose(stroke: float, pitch: float) -> None:
+        device.request(SimFixture(kind=FixtureKind.POSE, stroke_deg=stroke, pitch_deg=pitch, motors_off=1))
+
+    def set_point(pt: cal.Point) -> None:
+        if pt.approach:  # to the point from the side the sweep comes from, held there a moment first
+            before = pt.reference - pt.approach * cal.APPROACH_DEG
+            for angle in (before, pt.reference):
+                pose(*((angle, 0.0) if pt.channel == "stroke_pot" else (0.0, angle)))
+                if angle == before:
+                    mean_counts(device, SETTLE_SAMPLES, skip=0)
+        elif pt.channel == "current":
+            pose(0.0, 0.0)  # held, bridges unpowered
+            device.request(SimFixture(kind=FixtureKind.MASS, motors_off=1))
+        else:
+            pose(0.0, 0.0)
+            force = {f"force_{pt.channel[-1]}_n": pt.reference}
+            device.request(SimFixture(kind=FixtureKind.MASS, motors_off=1, **force))
+
+    return set_point
+
+
+def technician_setter(pt: cal.Point) -> None:
+    """Asks the technician to set the point and waits for Enter."""
+    click.prompt(f"{pt.instruction()}, then press Enter", default="", show_default=False)
+
+
+def run_procedure(device: Device, set_point: Setter, samples: int) -> list[dict[str, float]]:
+    """Sets each point of the procedure and measures the mean counts there."""
+    counts = []
+    for pt in cal.procedure():
+        set_point(pt)
+        counts.append(mean_counts(device, samples))
+    return counts
+
+
+def report(result: cal.Calibration) -> None:
+    """Gain, offset and rms residual per fitted channel."""
+    for name, c in result.channels.items():
+        if c.points > 1:
+            click.echo(f"  {name}: gain {c.gain:.6g} {c.unit}/count, offset {c.offset:.1f} counts, "
+                       f"residual {c.residual_rms:.3g} {c.unit} rms over {c.points} points")
+        elif c.points == 1:
+            click.echo(f"  {name}: zero {c.offset:.1f} counts (nominal gain)")
 
 
 @click.command()
-@click.option("--device", required=True, help="Device URL (serial port).")
+@click.option("--device", required=True, help="Device URL (serial port, or sim://MATERIAL with its fixture).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("calibrations"),
               show_default=True, help="Directory for the dated calibration file.")
-@click.option("--samples", default=500, show_default=True, help="Samples averaged per reference point.")
+@click.option("--samples", default=500, show_default=True, type=click.IntRange(10, 100000),
+              help="Samples averaged per reference point.")
 def calibrate(device: str, out: Path, samples: int) -> None:
     """Walk through the sensor calibration and write OUT/calibration-<UTC time>.json."""
     from bench.transport import TransportError, open_link
 
-    if device.startswith("sim://"):
-        raise click.ClickException("calibrating against sim:// needs the simulated calibration fixture (a protocol "
-                                   "message posing the fin / hanging masses), which does not exist yet; use a "
-                                   "serial device")
     try:
-        session = Device.attach(open_link(device))
-        info = session.connect()
-    except (TransportError, DeviceError) as exc:
+        dev = Device.attach(open_link(device))
+    except TransportError as exc:
         raise click.ClickException(str(exc)) from None
-    channels: dict[str, cal.ChannelCal] = {}
     try:
-        for channel, unit, refs in PROCEDURE:
-            counts = []
-            for ref in refs:
-                what = (f"set the {channel.split('_')[0]} to {ref:g} deg" if unit == "deg"
-                        else f"hang {ref / G * 1000:.0f} g on the {channel[-1]} axis (0 = nothing)")
-                click.prompt(f"{what}, then press Enter", default="", show_default=False)
-                counts.append(mean_counts(session, channel, samples))
-            channels[channel] = cal.fit_channel(channel, np.array(counts), np.array(refs))
-            c = channels[channel]
-            click.echo(f"  {channel}: gain {c.gain:.6g} {unit}/count, offset {c.offset:.1f} counts, "
-                       f"residual {c.residual_rms:.3g} {unit} rms")
-        click.prompt("motors unpowered (zero current), then press Enter", default="", show_default=False)
-        for channel in ZERO_CHANNELS:
-            unit, _, gain = cal.NOMINAL[channel]
-            channels[channel] = cal.ChannelCal(unit, mean_counts(session, channel, samples), gain, 0.0, 1)
-            click.echo(f"  {channel}: zero {channels[channel].offset:.1f} counts (nominal gain)")
-        unit, zero, gain = cal.NOMINAL["supply"]
-        channels["supply"] = cal.ChannelCal(unit, zero, gain)
+        info = dev.connect()
+        set_point = fixture_setter(dev)
+        if set_point is not None:
+            click.echo(f"{info.device_id}: the simulated fixture sets every reference point")
+        counts = run_procedure(dev, set_point or technician_setter, samples)
+        if set_point is not None:
+            dev.request(SimFixture(kind=FixtureKind.RELEASE))
+    except DeviceError as exc:
+        raise click.ClickException(f"{device}: {exc}") from None
     finally:
-        session.close()
+        dev.close()
     now = dt.datetime.now(dt.UTC)
-    result = cal.Calibration(channels, "", now.isoformat(), info.device_id, {"samples_per_point": samples})
+    notes = {"samples_per_point": samples, "fixture": "simulated" if set_point is not None else "technician"}
+    try:
+        result = cal.fit_points(cal.procedure(), counts, notes, now.isoformat(), info.device_id)
+    except cal.CalibrationError as exc:
+        raise click.ClickException(str(exc)) from None
+    report(result)
     path = cal.save(result, out, now)
     click.echo(f"wrote {path}; set calibration.file = \"{path}\" in the campaign")

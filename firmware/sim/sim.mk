@@ -1,5 +1,6 @@
 # Simulated plant (host build only) and the calibration harness fin-calib; included by firmware/Makefile.
 SIM_SRC := sim/fin_plant.c sim/fin_hydro.c sim/fin_servo.c sim/fin_sensors.c sim/fin_rng.c sim/fin_params.c
+SIM_SRC += sim/fin_fixture.c
 SIM_INC := -Isim
 CALIB_SRC := sim/fin_calib_main.c sim/fin_calib_gait.c core/fin_gait.c core/fin_pid.c
 CALIB_MATERIAL ?= sim/materials/pdms-1-10.toml

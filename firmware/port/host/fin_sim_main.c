@@ -9,7 +9,9 @@
 #include <time.h>
 
 #include "fin_device.h"
+#include "fin_fixture.h"
 #include "fin_plant.h"
+#include "host_fixture.h"
 #include "host_link.h"
 #include "host_pace.h"
 #include "host_truth.h"
@@ -28,11 +30,14 @@ typedef struct {
     double speed;                /* 0 = as fast as possible */
     int grace_ms;                /* wall-clock wait for a heartbeat at a horizon point */
     int window_blocks;           /* SAMPLES blocks the simulation may run ahead of the host's heartbeats (0: auto) */
+    bool board_truth;            /* print the board's true ADC gains and offsets (JSON) and exit: for tests */
+    bool no_fixture;             /* SIM_FIXTURE goes to the core, which NACKs it as a real controller does */
 } sim_opts_t;
 
 typedef struct {
     uint64_t t_us;
     fin_plant_t plant;
+    fin_fixture_t fixture;       /* SIM_FIXTURE: calibration poses and loads */
     host_link_t link;
 } sim_t;
 
@@ -40,14 +45,20 @@ static sim_t g_sim; /* large (plant + buffers): static storage, reached only thr
 
 static uint64_t port_now(void *ctx) { return ((sim_t *)ctx)->t_us; }
 static fin_status_t port_drive(void *ctx, float vs, float vp) { return fin_plant_set_drive(&((sim_t *)ctx)->plant, vs, vp); }
-static fin_status_t port_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS]) { return fin_plant_read_adc(&((sim_t *)ctx)->plant, out); }
+static fin_status_t port_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS])
+{
+    sim_t *s = ctx;
+    return fin_fixture_read_adc(&s->fixture, &s->plant, out);
+}
+
+static bool g_fixture_enabled = true; /* --no-fixture clears it */
 static size_t port_read(void *ctx, uint8_t *b, size_t n) { return host_link_read(&((sim_t *)ctx)->link, b, n); }
 static size_t port_write(void *ctx, const uint8_t *b, size_t n) { return host_link_write(&((sim_t *)ctx)->link, b, n); }
 
 static void usage(FILE *f)
 {
     fprintf(f, "usage: fin-sim --material NAME [--seed S] [--speed X|max] [--materials-dir DIR] [--grace-ms MS]"
-               " [--window-blocks N]\n");
+               " [--window-blocks N] [--board-truth] [--no-fixture]\n");
 }
 
 /* Lists NAME for each NAME.toml in dir into buf (comma separated); returns whether `want` is among them. */
@@ -75,11 +86,12 @@ static int parse_args(int argc, char **argv, sim_opts_t *o)
         {"material", required_argument, 0, 'm'}, {"seed", required_argument, 0, 's'},
         {"speed", required_argument, 0, 'x'},    {"materials-dir", required_argument, 0, 'd'},
         {"grace-ms", required_argument, 0, 'g'}, {"window-blocks", required_argument, 0, 'w'},
+        {"board-truth", no_argument, 0, 'b'},    {"no-fixture", no_argument, 0, 'n'},
         {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
-    *o = (sim_opts_t){NULL, FIN_SIM_MATERIALS_DIR, 1, 0.0, 2000, 0};
+    *o = (sim_opts_t){NULL, FIN_SIM_MATERIALS_DIR, 1, 0.0, 2000, 0, false, false};
     int c;
     char *end = NULL;
-    while ((c = getopt_long(argc, argv, "m:s:x:d:g:w:h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "m:s:x:d:g:w:bnh", opts, NULL)) != -1) {
         switch (c) {
         case 'm': o->material = optarg; break;
         case 's': o->seed = strtoull(optarg, &end, 0); if (*end) goto bad; break;
@@ -90,6 +102,8 @@ static int parse_args(int argc, char **argv, sim_opts_t *o)
         case 'd': o->materials_dir = optarg; break;
         case 'g': o->grace_ms = (int)strtol(optarg, &end, 10); if (*end || o->grace_ms < 1) goto bad; break;
         case 'w': o->window_blocks = (int)strtol(optarg, &end, 10); if (*end || o->window_blocks < 1) goto bad; break;
+        case 'b': o->board_truth = true; break;
+        case 'n': o->no_fixture = true; break;
         case 'h': usage(stdout); exit(0);
         default: usage(stderr); return 2;
         }
@@ -162,19 +176,46 @@ static int wait_frame(host_link_t *l, int grace_ms)
 
 /* A horizon point: simulated time stands still while the host's frames are applied one by one (each command is
    answered at this very time) until a HEARTBEAT lets time advance by one more block. Before a session
-   (no HELLO yet) it waits forever; in a session at most grace_ms for each frame. Returns 0 when the host went
-   quiet (the caller then runs on freely), 1 otherwise. */
-static int horizon(fin_device_t *dev, host_link_t *l, bool session, int grace_ms)
+   (no HELLO yet) it waits forever; in a session at most grace_ms for each frame. SIM_FIXTURE is fin-sim's own:
+   taken out before the core sees it. Returns 0 when the host went quiet (the caller then runs on freely), 1 otherwise. */
+static int horizon(fin_device_t *dev, sim_t *s, bool session, int grace_ms)
 {
     for (;;) {
-        int type = wait_frame(l, session ? grace_ms : -1);
+        int type = wait_frame(&s->link, session ? grace_ms : -1);
         if (type < 0) return 0;
         if (type == FIN_MSG_HEARTBEAT) return 1;
+        if (type == FIN_MSG_SIM_FIXTURE && g_fixture_enabled)
+            host_fixture_take(&s->link, dev, &s->fixture, &s->plant);
         fin_device_poll(dev); /* same simulated time: handles the frame, sends its answer */
         fin_device_info_t info;
         fin_device_get_info(dev, &info);
         if (!session && info.session) return 1;
     }
+}
+
+/* Free running: every complete frame the host sent so far goes to the core, SIM_FIXTURE to the fixture. */
+static void release_input(fin_device_t *dev, sim_t *s)
+{
+    bool any = false;
+    int type;
+    while ((type = host_link_release_next(&s->link)) >= 0) {
+        any = true;
+        if (type == FIN_MSG_SIM_FIXTURE && g_fixture_enabled) host_fixture_take(&s->link, dev, &s->fixture, &s->plant);
+    }
+    if (!any && s->link.in_len == sizeof s->link.in) host_link_release_all(&s->link); /* 64 KiB without a frame */
+}
+
+/* --board-truth: the board's true gain (relative to nominal) and offset (counts) per ADC channel, as JSON. */
+static void print_board(const fin_plant_t *p)
+{
+    printf("{\"gain\": [");
+    for (int i = 0; i < FIN_SENSOR_CHANNELS; i++) printf("%s%.17g", i ? ", " : "", p->sensors.gain[i]);
+    printf("], \"offset_counts\": [");
+    for (int i = 0; i < FIN_SENSOR_CHANNELS; i++) printf("%s%.17g", i ? ", " : "", p->sensors.offset[i]);
+    printf("], \"crosstalk\": [");
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) printf("%s%.17g", a || b ? ", " : "", p->sensors.xtalk[a][b]);
+    printf("]}\n");
 }
 
 int main(int argc, char **argv)
@@ -194,6 +235,12 @@ int main(int argc, char **argv)
         fprintf(stderr, "fin-sim: could not load material %s\n", path);
         return 2;
     }
+    if (o.board_truth) {
+        print_board(&g_sim.plant);
+        return 0;
+    }
+    fin_fixture_init(&g_sim.fixture, &g_sim.plant);
+    g_fixture_enabled = !o.no_fixture;
     if (host_link_open(&g_sim.link) != 0) {
         fprintf(stderr, "fin-sim: openpty failed: %s\n", strerror(errno));
         return 1;
@@ -225,7 +272,7 @@ int main(int argc, char **argv)
         fin_device_get_info(&dev, &info);
         if (g_sim.t_us % dev.control_period_us == 0) host_truth_step(&truth, &dev, &info, &g_sim.plant);
         if (!info.session) {
-            horizon(&dev, &g_sim.link, false, o.grace_ms); /* before a session, time stands still */
+            horizon(&dev, &g_sim, false, o.grace_ms); /* before a session, time stands still */
             fin_device_get_info(&dev, &info);
         }
         if (info.session && !had_session && !realtime) { /* a session opened: a fresh lockstep window */
@@ -240,13 +287,13 @@ int main(int argc, char **argv)
                 credit = window_blocks(&o, &info);
             }
             while (lockstep && credit <= 0) {
-                if (horizon(&dev, &g_sim.link, true, o.grace_ms)) credit++;
+                if (horizon(&dev, &g_sim, true, o.grace_ms)) credit++;
                 else lockstep = false; /* a silent host: run on (the watchdog counts), still never dropping */
             }
             fin_device_get_info(&dev, &info);
             if (!lockstep) {
                 host_link_pull(&g_sim.link, 0);
-                host_link_release_all(&g_sim.link);
+                release_input(&dev, &g_sim);
             }
             g_sim.link.blocking_writes = !realtime;
         }
@@ -254,7 +301,7 @@ int main(int argc, char **argv)
         blocks_seen = info.blocks_sent;
         hb_seen = info.heartbeats;
         uint64_t t_next = info.next_due_us > g_sim.t_us ? info.next_due_us : g_sim.t_us + 1;
-        fin_plant_step(&g_sim.plant, (double)(t_next - g_sim.t_us) * 1e-6);
+        fin_fixture_step(&g_sim.fixture, &g_sim.plant, (double)(t_next - g_sim.t_us) * 1e-6);
         g_sim.t_us = t_next;
         host_pace_wait(&pace, g_sim.t_us, lockstep);
     }

@@ -78,15 +78,24 @@ int host_link_pull(host_link_t *l, int timeout_ms)
 int host_link_release_next(host_link_t *l)
 {
     while (l->scanned < l->in_len) {
-        fin_msg_t msg;
-        uint8_t seq;
-        fin_status_t st = fin_frame_decoder_feed(&l->scanner, l->in[l->scanned++], &msg, &seq);
+        fin_status_t st = fin_frame_decoder_feed(&l->scanner, l->in[l->scanned++], &l->frame, &l->frame_seq);
         if (st == FIN_OK || st == FIN_ERR_TYPE || st == FIN_ERR_LENGTH) {
+            l->frame_start = l->released;
             l->released = l->scanned;
-            return st == FIN_OK ? msg.type : 0;
+            return st == FIN_OK ? l->frame.type : 0;
         }
     }
     return -1;
+}
+
+void host_link_cut_frame(host_link_t *l)
+{
+    size_t n = l->released - l->frame_start;
+    if (n == 0 || l->consumed > l->frame_start) return;
+    memmove(l->in + l->frame_start, l->in + l->released, l->in_len - l->released);
+    l->in_len -= n;
+    l->scanned -= n;
+    l->released = l->frame_start;
 }
 
 void host_link_release_all(host_link_t *l)

@@ -20,6 +20,9 @@ typedef struct {
     size_t released;             /* bytes the core may read (lockstep releases up to a heartbeat) */
     size_t scanned;              /* bytes run through the scanner */
     fin_frame_decoder_t scanner; /* finds frame ends (heartbeats) in the input without applying anything */
+    size_t frame_start;          /* where the frame last released by host_link_release_next begins */
+    fin_msg_t frame;             /* that frame, decoded (valid when release_next returned its type) */
+    uint8_t frame_seq;
     bool blocking_writes;        /* wait for the host to take output (all but real-time pacing): never drop */
     uint32_t write_waits;        /* times a write waited for the host to read (the host was slower) */
     bool closed;                 /* the host closed its end */
@@ -34,7 +37,9 @@ int host_link_pull(host_link_t *l, int timeout_ms);
 /* Scans unscanned input for the end of the next frame and releases input up to it. Returns its type (0 for a frame
    the core will NACK as unknown or malformed), or -1 when no complete frame is there yet. */
 int host_link_release_next(host_link_t *l);
-/* Releases all input read so far (free running), keeping the scanner in step. */
+/* Takes the frame last released out of the input, so the core never reads it (fin-sim's own messages). */
+void host_link_cut_frame(host_link_t *l);
+/* Releases all input read so far (frameless garbage), keeping the scanner in step. */
 void host_link_release_all(host_link_t *l);
 /* fin_port_t serial callbacks (ctx is the host_link_t). */
 size_t host_link_read(void *ctx, uint8_t *buf, size_t cap);
