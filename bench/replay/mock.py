@@ -110,8 +110,8 @@ class ReplayMock:
             self.matched += 1
             self._rebase(now)
             return
-        if self.matched >= len(cmds) and isinstance(msg, Stop | Estop | GetStatus | ClearFault):
-            self._session_reply(f)
+        if isinstance(msg, Stop | Estop) or (self.matched >= len(cmds) and isinstance(msg, GetStatus | ClearFault)):
+            self._session_reply(f)  # a device always takes STOP / ESTOP; past the recording it is idle
             return
         raise ReplayRefused(self._mismatch(f), f)
 
