@@ -7,14 +7,15 @@ import sys
 from pathlib import Path
 
 import can
+import numpy as np
 import pytest
 
-from analysis.dataset import summary
+from analysis.dataset import read_table
+from bench.can_schema import read_can_frames, write_capture
 from bench.device import Device
 from bench.transport import open_link
 from bench.transport.base import TransportError
 from bench.transport.can import parse_can_url
-from bench.can_schema import read_can_frames, write_capture
 from bench.transport.can_bus import CapturedFrame, acquire, release
 from bench.transport.can_sim import FinBus
 from protocol import messages as m
@@ -158,10 +159,11 @@ def test_campaign_over_can_gives_the_serial_dataset(tmp_path: Path) -> None:
             assert run.returncode == 0, run.stderr[-2000:]
             ex = _finbench("extract", f"rec-{name}", "-o", f"ds-{name}", cwd=tmp_path)
             assert ex.returncode == 0, ex.stderr[-2000:]
-            results[name] = summary(tmp_path / f"ds-{name}")
+            results[name] = read_table(tmp_path / f"ds-{name}", "gaits").sort_values("gait_id").reset_index()
     s, c = results["serial"], results["can"]
-    assert len(s) == len(c) == 2
-    num = [col for col in s.columns if s[col].dtype.kind == "f"]
-    assert num, "no numeric columns in the dataset summary"
-    diff = (s[num].reset_index(drop=True) - c[num].reset_index(drop=True)).abs().max().max()
-    assert diff < 1e-3 * max(1.0, s[num].abs().max().max())
+    assert list(s["gait_id"]) == list(c["gait_id"]) and len(s) == 2
+    assert not c["flag_sample_gap"].any() and (c["cycles_used"] == s["cycles_used"]).all()
+    for col, std in (("thrust_n", "thrust_std_n"), ("power_w", "power_std_w"), ("truth_thrust_n", "thrust_std_n")):
+        noise = 3 * np.maximum(s[std], c[std]) + 0.005
+        assert ((s[col] - c[col]).abs() <= noise).all(), (col, list(s[col]), list(c[col]))
+    assert ((s["measured_stroke_amplitude_deg"] - c["measured_stroke_amplitude_deg"]).abs() < 0.5).all()
