@@ -108,6 +108,11 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
             text.append("Model contours: thrust and power predicted for every 1° of stroke and pitch; v for the "
                         "figure of merit from the measured stroke amplitude interpolated from the dataset "
                         "(analysis.report.grid; frequencies outside the dataset's take the nearest measured one).")
+            fs = sorted(fwd.frequency_hz.unique())
+            os_ = sorted(fwd.stroke_pitch_offset_deg.unique())
+            text.append(f"The dataset holds frequencies {', '.join(f'{x:g}' for x in fs)} Hz and offsets "
+                        f"{', '.join(f'{x:g}' for x in os_)}°: model rows outside {fs[0]:g}-{fs[-1]:g} Hz or "
+                        f"{os_[0]:g}-{os_[-1]:g}° are extrapolation, not interpolation.")
         sections.append(Section(f"Contours ({name})", text, [], paths))
     return sections, notes
 
