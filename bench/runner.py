@@ -234,7 +234,8 @@ class Runner:
 
     def _wait_device(self, seconds: float) -> None:
         """Consumes frames for `seconds` of device time, counted from the newest sample (or the attempt's first)."""
-        self._wait(lambda: self.attempt.first_index is not None, 60, "the first sample")
+        while self.attempt.first_index is None:  # device time is known from the first sample on (_pump: stalls)
+            self._pump()
         start = self.attempt.device_us
         self._wait(lambda: self.attempt.device_us - start >= seconds * 1e6, seconds + 60, "rest")
 

@@ -84,7 +84,8 @@ def test_small_campaign_completes(tmp_path: Path) -> None:
 
 
 def test_same_seed_same_samples_and_no_loss_at_max_speed(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path)
+    campaign = _campaign(tmp_path)  # 10 s rests: over a minute of device time, so waits count from each gait's start
+    campaign.write_text(campaign.read_text().replace("rest_s = 0.2", "rest_s = 10"))
     for out in ("a", "b"):
         r = finbench("run", str(campaign), "--out", out, "--yes", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
@@ -94,6 +95,7 @@ def test_same_seed_same_samples_and_no_loss_at_max_speed(tmp_path: Path) -> None
         b = recording.read(tmp_path / "b" / second.gaits[gait_id].file, with_raw=False)
         assert np.array_equal(a.sample_index, b.sample_index)
         assert np.array_equal(a.samples, b.samples)  # every decoded field of every sample
+        assert entry.attempts == 1 and second.gaits[gait_id].attempts == 1  # no retry, no reconnect
         events = [[(e.kind, e.sample_index) for e in r.messages["/fin/events"]] for r in (a, b)]
         assert events[0] == events[1] and len(events[0]) > 4
 
