@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "inverse": ("analysis.cli_inverse:inverse", "Pick the next gait for a thrust request (inverse search)."),
     "closed-loop": ("analysis.cli_inverse:closed_loop", "Fly a mission with the inverse selector against a plant."),
     "sweep": ("analysis.cli_inverse:sweep", "The paper's weight sweep over random/normal requests (resumable)."),
+    "can-export": ("bench.cli_can:can_export", "Export a recording's raw CAN frames to BLF or ASC."),
     "calibrate": ("bench.cli_calibrate:calibrate", "Walk through sensor calibration and write a calibration file."),
     "train": ("analysis.cli_models:train", "Train forward models (gait -> thrust, power) on a dataset."),
     "evaluate": ("analysis.cli_models:evaluate", "Tabulate forward-model errors (test split, holdout) and runtime."),
