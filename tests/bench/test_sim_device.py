@@ -16,8 +16,10 @@ from protocol.messages import (
     Event,
     EventKind,
     FaultFlag,
+    FixtureKind,
     Samples,
     SetGait,
+    SimFixture,
     SimTruth,
     Start,
     State,
@@ -281,3 +283,39 @@ def test_real_time_pacing_drops_what_a_slow_host_misses_and_counts_it():
     gaps, dropped = _stall_reading("sim://rigid?seed=1&speed=1")
     assert gaps > 0
     assert dropped == gaps
+
+
+
+def _mean_counts(dev: Device, field: str, blocks: int = 10) -> float:
+    """Mean raw counts of one field over `blocks` SAMPLES blocks read after the last command (the first is skipped:
+    it may have begun before)."""
+    dev.drain()
+    got: list[np.ndarray] = []
+    while len(got) < blocks + 1:
+        f = dev.next_frame(timeout=5.0)
+        assert f is not None, "no samples"
+        if isinstance(f.message, Samples):
+            got.append(f.message.samples[field].astype(float))
+    return float(np.concatenate(got[1:]).mean())
+
+
+def test_sim_fixture_poses_the_fin_and_hangs_loads(dev):
+    dev.request(SimFixture(kind=FixtureKind.POSE, stroke_deg=30.0, pitch_deg=-20.0, motors_off=1))
+    stroke = (_mean_counts(dev, "stroke_pot") - 32768) * POT_DEG_PER_COUNT
+    pitch = (_mean_counts(dev, "pitch_pot") - 32768) * POT_DEG_PER_COUNT
+    assert stroke == pytest.approx(30.0, abs=0.5) and pitch == pytest.approx(-20.0, abs=0.5)  # board errors <0.5
+    zero_x = _mean_counts(dev, "load_x")
+    dev.request(SimFixture(kind=FixtureKind.MASS, force_x_n=2.0, motors_off=1))
+    loaded = (_mean_counts(dev, "load_x") - zero_x) * 20 / 65536
+    assert loaded == pytest.approx(2.0, rel=0.02)
+    with pytest.raises(NackError) as exc:  # the angle range of protocol/definition.toml
+        dev.request(SimFixture(kind=FixtureKind.POSE, stroke_deg=120.0))
+    assert exc.value.reason == "OUT_OF_RANGE"
+    dev.request(SimFixture(kind=FixtureKind.RELEASE))
+    assert (_mean_counts(dev, "load_x") - zero_x) * 20 / 65536 == pytest.approx(0.0, abs=0.05)
+    dev.request(gait(cycles=100))
+    dev.request(Start())
+    with pytest.raises(NackError) as exc:  # IDLE only
+        dev.request(SimFixture(kind=FixtureKind.POSE))
+    assert exc.value.reason == "BAD_STATE" and exc.value.state == "RUNNING"
+    dev.request(SimFixture(kind=FixtureKind.RELEASE))  # release is always accepted
