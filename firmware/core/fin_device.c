@@ -125,6 +125,8 @@ static fin_status_t control_gait(fin_device_t *d)
         return FIN_OK;
     }
     if (d->sp.cycle_boundary) fin_device_emit_event(d, FIN_EVENT_KIND_CYCLE_BOUNDARY, d->sp.cycle);
+    /* a SET_GAIT accepted while RUNNING took effect: GAIT_STARTED names the new gait's first cycle */
+    if (d->sp.gait_changed) fin_device_emit_event(d, FIN_EVENT_KIND_GAIT_STARTED, d->sp.cycle);
     float vs = 0.0f, vp = 0.0f;
     st = fin_control_step(&d->control, &d->sp, d->adc, &vs, &vp);
     if (st != FIN_OK) return fin_device_enter_fault(d, FIN_STATE_FAULT, FIN_FAULT_FLAG_INTERNAL, FIN_EVENT_KIND_FAULT);

@@ -51,15 +51,26 @@ static fin_status_t on_hello(fin_device_t *d, const fin_msg_t *cmd, uint8_t seq)
     return fin_tx_send(&d->tx, &m, 0);
 }
 
+/* IDLE/ARMED: loads the gait (-> ARMED). RUNNING: the running gait changes at the next cycle boundary (blended;
+ * fin_gait_retarget), the state stays RUNNING; NACK BAD_STATE once the ramp-out has begun. Out of range: NACK
+ * OUT_OF_RANGE and nothing changes. */
 static fin_status_t on_set_gait(fin_device_t *d, const fin_msg_t *cmd, uint8_t seq)
 {
-    uint8_t r = state_reason(d, S(IDLE) | S(ARMED));
+    uint8_t r = state_reason(d, S(IDLE) | S(ARMED) | S(RUNNING));
     if (r == 0 && d->tare.active) r = FIN_NACK_REASON_BUSY;
     if (r == 0 && fin_limits_check_gait(&cmd->as.set_gait) != FIN_OK) r = FIN_NACK_REASON_OUT_OF_RANGE;
     if (r) return nack(d, cmd->type, seq, r);
     const fin_msg_set_gait_t *g = &cmd->as.set_gait;
     fin_gait_params_t p = {g->frequency_hz, g->stroke_amplitude_deg, g->pitch_amplitude_deg,
                            g->stroke_pitch_offset_deg, g->cycles, g->direction, 0.0f};
+    if (d->state == FIN_STATE_RUNNING) {
+        fin_status_t st = fin_gait_retarget(&d->gait, &p, d->now_us);
+        if (st != FIN_OK)
+            return nack(d, cmd->type, seq,
+                        st == FIN_ERR_STATE ? FIN_NACK_REASON_BAD_STATE : FIN_NACK_REASON_OUT_OF_RANGE);
+        d->gait_params = p;
+        return ack(d, cmd, seq);
+    }
     d->gait_params = p;
     d->state = FIN_STATE_ARMED;
     ack(d, cmd, seq);

@@ -1,4 +1,5 @@
-/* Device tests: state machine, NACK reasons, watchdog, ESTOP, tare, limits, events and SAMPLES packing via a fake port. */
+/* Device tests: state machine, NACK reasons, watchdog, ESTOP, tare, limits, events, SAMPLES packing and SET_GAIT
+ * while RUNNING (boundary, events, cycle count, refusals) via a fake port. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -239,9 +240,10 @@ static void test_wrong_state(void **state)
     expect_nack(FIN_MSG_CONFIGURE, FIN_NACK_REASON_BAD_STATE, FIN_STATE_ARMED);
     send_type(FIN_MSG_START);
     poll_at(F.t_us);
-    send_gait(1.0f, 20.0f, 20.0f, 2, FIN_DIRECTION_FORWARD);
+    send_gait(1.0f, 20.0f, 20.0f, 2, FIN_DIRECTION_FORWARD); /* RUNNING: accepted, applied at the next boundary */
     poll_at(F.t_us);
-    expect_nack(FIN_MSG_SET_GAIT, FIN_NACK_REASON_BAD_STATE, FIN_STATE_RUNNING);
+    assert_int_equal(last(FIN_MSG_ACK)->as.ack.command, FIN_MSG_SET_GAIT);
+    assert_int_equal(D.state, FIN_STATE_RUNNING);
     fin_msg_t t = {.type = FIN_MSG_TARE};
     t.as.tare.samples = 10;
     host_send(&t);
@@ -486,6 +488,128 @@ static void test_samples_dropped_when_output_full(void **state)
     assert_int_equal(seen + s->samples_dropped, 1000);
 }
 
+static const fin_msg_t *first_event(uint8_t kind, size_t from)
+{
+    for (size_t i = from; i < NM; i++)
+        if (M[i].type == FIN_MSG_EVENT && M[i].as.event.kind == kind) return &M[i];
+    return NULL;
+}
+
+static void test_set_gait_while_running_applies_at_the_boundary(void **state)
+{
+    (void)state;
+    hello();
+    send_gait(1.0f, 20.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD); /* ramp 0.5 s; cycle k starts at 0.5 + (k - 1) s */
+    send_type(FIN_MSG_START); /* applied at the first poll, t = 1 ms: cycle k starts at 0.501 + (k - 1) s */
+    run_fed(2100000);
+    size_t nacks = count(FIN_MSG_NACK);
+    NM = 0;
+    send_gait(2.0f, 30.0f, 20.0f, 1000, FIN_DIRECTION_BACKWARD);
+    poll_at(F.t_us + 1000);
+    assert_int_equal(last(FIN_MSG_ACK)->as.ack.command, FIN_MSG_SET_GAIT);
+    assert_int_equal(count(FIN_MSG_NACK), 0);
+    assert_int_equal(D.state, FIN_STATE_RUNNING);
+    run_fed(2500000); /* not before the boundary */
+    assert_null(first_event(FIN_EVENT_KIND_GAIT_STARTED, 0));
+    assert_true(D.sp.cycle == 2);
+    run_fed(2600000);
+    const fin_msg_t *gs = first_event(FIN_EVENT_KIND_GAIT_STARTED, 0);
+    assert_non_null(gs);
+    assert_int_equal(gs->as.event.cycle, 3);             /* the new gait's first cycle */
+    assert_int_equal(gs->as.event.device_time_us, 2501000); /* the first control step of cycle 3 */
+    const fin_msg_t *cb = first_event(FIN_EVENT_KIND_CYCLE_BOUNDARY, 0);
+    assert_int_equal(cb->as.event.cycle, 3);
+    assert_true(cb < gs); /* CYCLE_BOUNDARY, then GAIT_STARTED, at the same step */
+    /* the set-point is the new gait's: 2 Hz, backward; the cycle count goes on at the new frequency */
+    assert_true(fabs((double)D.gait.p.frequency_hz - 2.0) < 1e-6 && D.gait.p.direction == FIN_GAIT_BACKWARD);
+    run_fed(6000000);
+    uint16_t expect = 3;
+    for (size_t i = 0; i < NM; i++)
+        if (M[i].type == FIN_MSG_EVENT && M[i].as.event.kind == FIN_EVENT_KIND_CYCLE_BOUNDARY)
+            assert_int_equal(M[i].as.event.cycle, expect++);
+    /* cycle 3: blend 0.5 / 3 s carrying a quarter cycle, then 3/4 cycle at 2 Hz; then 0.5 s per cycle */
+    double c3 = 0.5 / 3.0 + 0.375;
+    uint16_t cycles_by_6s = (uint16_t)(3 + (uint16_t)floor((6.0 - 2.5 - c3) / 0.5) + 1);
+    assert_int_equal(expect - 1, cycles_by_6s);
+    assert_int_equal(count_event(FIN_EVENT_KIND_GAIT_STARTED), 1);
+    assert_int_equal(count(FIN_MSG_NACK), nacks);
+    /* samples carry the same cycle index: monotone, no gaps */
+    uint16_t prev = 0;
+    for (size_t i = 0; i < NM; i++) {
+        if (M[i].type != FIN_MSG_SAMPLES) continue;
+        for (uint8_t k = 0; k < M[i].as.samples.count; k++) {
+            uint16_t cyc = M[i].as.samples.samples[k].cycle;
+            assert_true(prev == 0 || cyc == prev || cyc == prev + 1);
+            prev = cyc;
+        }
+    }
+    assert_int_equal(prev, cycles_by_6s);
+}
+
+static void test_set_gait_every_cycle_keeps_counting(void **state)
+{
+    (void)state;
+    hello();
+    send_gait(1.5f, 20.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD);
+    send_type(FIN_MSG_START);
+    poll_at(F.t_us);
+    uint16_t seen = 0, changes = 0;
+    const float f[] = {0.75f, 2.0f, 1.25f};
+    size_t from = 0;
+    for (int step = 0; step < 20000 && changes < 12; step++) {
+        if (step % 50 == 0) heartbeat();
+        poll_at(F.t_us + 1000);
+        for (size_t i = from; i < NM; i++) {
+            if (M[i].type != FIN_MSG_EVENT) continue;
+            if (M[i].as.event.kind == FIN_EVENT_KIND_CYCLE_BOUNDARY) {
+                assert_int_equal(M[i].as.event.cycle, seen + 1);
+                seen = M[i].as.event.cycle;
+                /* a new gait each cycle, as the inverse selector sends it */
+                send_gait(f[seen % 3], 10.0f + (float)(seen % 4) * 10.0f, 30.0f, 1000,
+                          (uint8_t)(seen % 2 ? FIN_DIRECTION_BACKWARD : FIN_DIRECTION_FORWARD));
+            }
+            if (M[i].as.event.kind == FIN_EVENT_KIND_GAIT_STARTED && M[i].as.event.cycle > 0) {
+                assert_int_equal(M[i].as.event.cycle, seen); /* sent in cycle n - 1, started with cycle n */
+                changes++;
+            }
+        }
+        from = NM;
+        if (NM > MAX_MSGS - 64) NM = from = 0;
+    }
+    assert_int_equal(changes, 12);
+    assert_int_equal(D.state, FIN_STATE_RUNNING);
+    assert_int_equal(count(FIN_MSG_NACK), 0);
+}
+
+static void test_set_gait_refused_while_running_leaves_the_gait(void **state)
+{
+    (void)state;
+    hello();
+    send_gait(1.0f, 20.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD);
+    send_type(FIN_MSG_START);
+    run_fed(1200000);
+    fin_gait_t before = D.gait;
+    NM = 0;
+    send_gait(1.0f, 61.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD); /* stroke above the limit */
+    poll_at(F.t_us);
+    expect_nack(FIN_MSG_SET_GAIT, FIN_NACK_REASON_OUT_OF_RANGE, FIN_STATE_RUNNING);
+    send_gait(9.0f, 20.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD); /* frequency above the limit */
+    poll_at(F.t_us);
+    expect_nack(FIN_MSG_SET_GAIT, FIN_NACK_REASON_OUT_OF_RANGE, FIN_STATE_RUNNING);
+    assert_false(D.gait.has_next);
+    assert_memory_equal(&D.gait.p, &before.p, sizeof before.p);
+    assert_memory_equal(&D.gait.seg, &before.seg, sizeof before.seg);
+    run_fed(3000000);
+    assert_int_equal(count_event(FIN_EVENT_KIND_GAIT_STARTED), 0);
+    assert_true(fabs((double)D.gait.p.stroke_amplitude_deg - 20.0) < 1e-6);
+    /* STOPPING: the ramp-out is not interrupted */
+    send_type(FIN_MSG_STOP);
+    poll_at(F.t_us + 1000);
+    send_gait(1.0f, 20.0f, 15.0f, 1000, FIN_DIRECTION_FORWARD);
+    poll_at(F.t_us + 1000);
+    expect_nack(FIN_MSG_SET_GAIT, FIN_NACK_REASON_BAD_STATE, FIN_STATE_STOPPING);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -503,6 +627,9 @@ int main(void)
         cmocka_unit_test_setup(test_overcurrent, setup),
         cmocka_unit_test_setup(test_sample_blocks, setup),
         cmocka_unit_test_setup(test_samples_dropped_when_output_full, setup),
+        cmocka_unit_test_setup(test_set_gait_while_running_applies_at_the_boundary, setup),
+        cmocka_unit_test_setup(test_set_gait_every_cycle_keeps_counting, setup),
+        cmocka_unit_test_setup(test_set_gait_refused_while_running_leaves_the_gait, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,5 +1,6 @@
 /* Gait generator tests: ramp continuity, cycle counting and boundaries, SPO convention (delta = 90 + SPO),
- * backward = pitch phase + 180 deg, stop during the ramp-in, duration. */
+ * backward = pitch phase + 180 deg, stop during the ramp-in, duration; retargets of a running gait (boundary,
+ * continuity through the blend, cycle count, refusals, cycles after a change). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -33,13 +34,13 @@ static fin_gait_setpoint_t eval_at(fin_gait_t *g, uint64_t t_us)
     return sp;
 }
 
-/* Position jump and velocity jump across t_us (one microsecond either side) are small; the analytic rate agrees
- * with the finite difference of the position. */
-static void assert_continuous(fin_gait_t *g, uint64_t t_us)
+/* Position jump and velocity jump across t_us (h_us either side) are small; the analytic rate agrees with the
+ * finite difference of the position. */
+static void assert_continuous_h(fin_gait_t *g, uint64_t t_us, uint64_t h_us)
 {
     fin_gait_t a = *g, b = *g;
-    fin_gait_setpoint_t s0 = eval_at(&a, t_us - 50), s1 = eval_at(&b, t_us + 50);
-    double dt = 100e-6;
+    fin_gait_setpoint_t s0 = eval_at(&a, t_us - h_us), s1 = eval_at(&b, t_us + h_us);
+    double dt = 2e-6 * (double)h_us;
     /* no jump beyond what the rate explains over dt */
     assert_true(fabs((double)(s1.stroke_deg - s0.stroke_deg)) < 1.5 * dt * (fabs((double)s0.stroke_rate_dps) + 1.0));
     assert_true(fabs((double)(s1.pitch_deg - s0.pitch_deg)) < 1.5 * dt * (fabs((double)s0.pitch_rate_dps) + 1.0));
@@ -50,6 +51,8 @@ static void assert_continuous(fin_gait_t *g, uint64_t t_us)
     assert_true(fabs(fd_s - 0.5 * (double)(s0.stroke_rate_dps + s1.stroke_rate_dps)) < 3.0);
     assert_true(fabs(fd_p - 0.5 * (double)(s0.pitch_rate_dps + s1.pitch_rate_dps)) < 3.0);
 }
+
+static void assert_continuous(fin_gait_t *g, uint64_t t_us) { assert_continuous_h(g, t_us, 50); }
 
 static void test_start_at_rest_and_ramp_continuity(void **state)
 {
@@ -267,6 +270,207 @@ static void test_rejects_bad_arguments(void **state)
     assert_int_equal(fin_gait_start(&g, &bad, 0), FIN_ERR_ARG);
 }
 
+/* Evaluates a copy of g every 100 us over [t0, t1] and checks continuity at every step (+-5 us: inside a blend the
+ * acceleration is several times the steady one, so the 2 deg/s rate bound needs the shorter interval). */
+static void assert_continuous_over(const fin_gait_t *g, uint64_t t0, uint64_t t1)
+{
+    fin_gait_t c = *g;
+    for (uint64_t t = t0; t <= t1; t += 100) assert_continuous_h(&c, t, 5);
+}
+
+/* The first time at or after t_us (1 us steps) at which a copy of g reports gait_changed; its set-point in *sp. */
+static uint64_t first_change(const fin_gait_t *g, uint64_t t_us, uint64_t t_end, fin_gait_setpoint_t *sp)
+{
+    fin_gait_t c = *g;
+    for (uint64_t t = t_us; t <= t_end; t += 1) {
+        *sp = eval_at(&c, t);
+        if (sp->gait_changed) return t;
+    }
+    fail_msg("no gait change before %llu us", (unsigned long long)t_end);
+    return 0;
+}
+
+static void test_retarget_takes_effect_at_the_next_boundary(void **state)
+{
+    (void)state;
+    fin_gait_params_t a = params(1.0f, 40.0f, 30.0f, 0.0f, 0, FIN_GAIT_FORWARD);
+    fin_gait_params_t b = params(1.75f, 25.0f, 45.0f, -22.5f, 0, FIN_GAIT_FORWARD);
+    fin_gait_t g, ref;
+    assert_int_equal(fin_gait_start(&g, &a, 0), FIN_OK);
+    ref = g;
+    /* ramp 0.5 s, cycle k starts at 0.5 + (k - 1) s; the command comes in the middle of cycle 2 */
+    fin_gait_setpoint_t sp = eval_at(&g, 2100000);
+    assert_int_equal(sp.cycle, 2);
+    assert_int_equal(fin_gait_retarget(&g, &b, 2100000), FIN_OK);
+    /* not before the boundary: identical to the unchanged gait up to 2.5 s */
+    for (uint64_t t = 2100000; t < 2500000; t += 997) {
+        fin_gait_t r1 = ref;
+        fin_gait_setpoint_t s0 = eval_at(&g, t), s1 = eval_at(&r1, t);
+        assert_true(s0.stroke_deg == s1.stroke_deg && s0.pitch_deg == s1.pitch_deg);
+        assert_false(s0.gait_changed);
+        assert_int_equal(s0.cycle, 2);
+    }
+    uint64_t t_change = first_change(&g, 2499000, 2600000, &sp);
+    assert_int_equal(t_change, 2500000);          /* exactly at the boundary (carrier phase 0) */
+    assert_int_equal(sp.cycle, 3);                 /* the first cycle of the new gait */
+    assert_int_equal(sp.cycle_boundary, 1);
+    assert_true(sp.cycle_fraction < 1e-4f || sp.cycle_fraction > 0.9999f);
+    /* after the blend (a quarter cycle of phase), the new gait exactly: the blend spans 0.5 / (1 + 1.75) s and
+     * carries the phase a quarter cycle, then the carrier runs at 1.75 Hz */
+    double blend = 0.5 / 2.75, w = 2.0 * PI * 1.75, d = (90.0 - 22.5) * PI / 180.0;
+    for (int i = 0; i < 100; i++) {
+        double t = 2.5 + blend + 0.001 + 0.0047 * (double)i;
+        uint64_t tu = (uint64_t)llround(t * 1e6);
+        double psi = 0.5 * PI + w * ((double)tu * 1e-6 - 2.5 - blend);
+        sp = eval_at(&g, tu);
+        assert_true(fabs((double)sp.stroke_deg - 25.0 * sin(psi)) < 2e-3);
+        assert_true(fabs((double)sp.pitch_deg - 45.0 * sin(psi + d)) < 2e-3);
+        assert_true(fabs((double)sp.stroke_rate_dps - 25.0 * w * cos(psi)) < 2e-2);
+    }
+    /* the next boundary: a full cycle of phase after the change, at the new frequency */
+    double t_next = 2.5 + blend + 0.75 / 1.75;
+    fin_gait_t c = g;
+    fin_gait_setpoint_t s_before = eval_at(&c, (uint64_t)llround(t_next * 1e6) - 2);
+    fin_gait_setpoint_t s_after = eval_at(&c, (uint64_t)llround(t_next * 1e6) + 2);
+    assert_int_equal(s_before.cycle, 3);
+    assert_int_equal(s_after.cycle, 4);
+    assert_false(s_after.gait_changed);
+}
+
+static void test_retarget_continuity_through_the_blend(void **state)
+{
+    (void)state;
+    /* frequency up and down, amplitudes, offset, and both direction changes (pitch phase + 180 deg) */
+    const fin_gait_params_t from[] = {
+        params(1.0f, 40.0f, 30.0f, 0.0f, 0, FIN_GAIT_FORWARD),
+        params(2.0f, 20.0f, 15.0f, 45.0f, 0, FIN_GAIT_FORWARD),
+        params(1.25f, 35.0f, 40.0f, -22.5f, 0, FIN_GAIT_FORWARD),
+        params(1.5f, 30.0f, 25.0f, 22.5f, 0, FIN_GAIT_BACKWARD),
+    };
+    const fin_gait_params_t to[] = {
+        params(2.0f, 10.0f, 50.0f, 45.0f, 0, FIN_GAIT_FORWARD),
+        params(0.75f, 55.0f, 5.0f, -22.5f, 0, FIN_GAIT_FORWARD),
+        params(1.25f, 35.0f, 40.0f, -22.5f, 0, FIN_GAIT_BACKWARD),
+        params(1.5f, 30.0f, 25.0f, 22.5f, 0, FIN_GAIT_FORWARD),
+    };
+    for (size_t k = 0; k < sizeof from / sizeof from[0]; k++) {
+        fin_gait_t g;
+        assert_int_equal(fin_gait_start(&g, &from[k], 0), FIN_OK);
+        uint64_t t_cmd = 3000000;
+        assert_int_equal(fin_gait_retarget(&g, &to[k], t_cmd), FIN_OK);
+        fin_gait_setpoint_t sp;
+        uint64_t t_b = first_change(&g, t_cmd, t_cmd + 2000000, &sp);
+        uint64_t blend_us = (uint64_t)(0.5e6 / (double)(from[k].frequency_hz + to[k].frequency_hz));
+        assert_continuous_over(&g, t_b - 20000, t_b + blend_us + 20000);
+        /* the velocity really changes (not a trivially held gait) yet never steps between 1 ms control steps */
+        fin_gait_t c = g;
+        float prev_rate = eval_at(&c, t_b - 1000).pitch_rate_dps;
+        for (uint64_t t = t_b; t <= t_b + blend_us + 1000; t += 1000) {
+            float r = eval_at(&c, t).pitch_rate_dps;
+            double bound = 0.001 * 4.0 * pow(2.0 * PI * 2.0, 2) * 60.0 * 4.0; /* a generous acceleration bound */
+            assert_true(fabs((double)(r - prev_rate)) < bound);
+            prev_rate = r;
+        }
+    }
+}
+
+static void test_retarget_cycle_counter_continues(void **state)
+{
+    (void)state;
+    fin_gait_params_t p = params(1.0f, 30.0f, 20.0f, 0.0f, 0, FIN_GAIT_FORWARD);
+    fin_gait_t g;
+    assert_int_equal(fin_gait_start(&g, &p, 0), FIN_OK);
+    const float freqs[] = {0.75f, 2.0f, 1.25f, 1.75f, 1.0f};
+    uint16_t last = 0, changes = 0, boundaries = 0, pending_for = 0;
+    for (uint64_t t = 0; t <= 30000000 && changes < 25; t += 1000) {
+        fin_gait_setpoint_t sp = eval_at(&g, t);
+        assert_true(sp.cycle == last || sp.cycle == last + 1); /* never skips, never goes back */
+        if (sp.cycle_boundary) boundaries++;
+        if (sp.gait_changed) {
+            changes++;
+            assert_int_equal(sp.cycle, pending_for); /* the change lands on the cycle it was due for */
+            assert_int_equal(sp.cycle_boundary, 1);
+        }
+        /* one change per cycle, sent 100 ms into each cycle, alternating direction */
+        if (sp.cycle >= 1 && sp.cycle != last && sp.cycle <= 25) {
+            fin_gait_params_t q = params(freqs[sp.cycle % 5], 20.0f + (float)(sp.cycle % 3) * 10.0f, 30.0f,
+                                         (float)(sp.cycle % 4) * 22.5f - 22.5f, 0,
+                                         (uint8_t)(sp.cycle % 2 ? FIN_GAIT_BACKWARD : FIN_GAIT_FORWARD));
+            assert_int_equal(fin_gait_retarget(&g, &q, t + 100000), FIN_OK);
+            pending_for = (uint16_t)(sp.cycle + 1);
+        }
+        last = sp.cycle;
+    }
+    assert_int_equal(changes, 25);
+    assert_int_equal(last, 26);
+    assert_int_equal(boundaries, 26); /* cycles 1..26 */
+}
+
+static void test_retarget_refusals_leave_the_gait_untouched(void **state)
+{
+    (void)state;
+    fin_gait_params_t p = params(1.5f, 30.0f, 20.0f, 0.0f, 0, FIN_GAIT_FORWARD);
+    fin_gait_t g, idle = {0};
+    assert_int_equal(fin_gait_retarget(&idle, &p, 0), FIN_ERR_STATE);
+    assert_int_equal(fin_gait_start(&g, &p, 0), FIN_OK);
+    (void)eval_at(&g, 1000000);
+    fin_gait_t before = g;
+    fin_gait_params_t bad = p;
+    bad.stroke_amplitude_deg = 200.0f;
+    assert_int_equal(fin_gait_retarget(&g, &bad, 1000000), FIN_ERR_ARG);
+    bad = p;
+    bad.frequency_hz = NAN;
+    assert_int_equal(fin_gait_retarget(&g, &bad, 1000000), FIN_ERR_ARG);
+    assert_int_equal(fin_gait_retarget(NULL, &p, 1000000), FIN_ERR_ARG);
+    assert_memory_equal(&g, &before, sizeof g);
+    /* once ramping out, a change is refused */
+    assert_int_equal(fin_gait_stop(&g, 1200000), FIN_OK);
+    assert_int_equal(fin_gait_retarget(&g, &p, 1300000), FIN_ERR_STATE);
+    /* a finite gait's automatic ramp-out counts as ramping out too */
+    fin_gait_params_t f = params(2.0f, 20.0f, 20.0f, 0.0f, 2, FIN_GAIT_FORWARD); /* ramp 0.25 s + 2 x 0.5 s */
+    assert_int_equal(fin_gait_start(&g, &f, 0), FIN_OK);
+    assert_int_equal(fin_gait_retarget(&g, &p, 1300000), FIN_ERR_STATE);
+}
+
+static void test_retarget_cycles_count_from_the_boundary(void **state)
+{
+    (void)state;
+    fin_gait_params_t a = params(2.0f, 20.0f, 20.0f, 0.0f, 2, FIN_GAIT_FORWARD); /* would end after cycle 2 */
+    fin_gait_params_t b = params(1.0f, 30.0f, 25.0f, 22.5f, 3, FIN_GAIT_BACKWARD);
+    fin_gait_t g;
+    assert_int_equal(fin_gait_start(&g, &a, 0), FIN_OK);
+    /* during the ramp-in: takes effect at cycle 1 (the end of the ramp-in, 0.25 s) */
+    assert_int_equal(fin_gait_retarget(&g, &b, 100000), FIN_OK);
+    fin_gait_setpoint_t sp;
+    assert_int_equal(first_change(&g, 100000, 400000, &sp), 250000);
+    assert_int_equal(sp.cycle, 1);
+    assert_continuous_over(&g, 200000, 600000);
+    /* b runs cycles 1..3 then ramps out (cycle 4) and finishes */
+    uint16_t max_steady = 0;
+    int done = 0;
+    for (uint64_t t = 250000; t <= 6000000; t += 1000) {
+        sp = eval_at(&g, t);
+        if (sp.phase == FIN_GAIT_STEADY && sp.cycle > max_steady) max_steady = sp.cycle;
+        if (sp.phase == FIN_GAIT_RAMP_OUT) assert_int_equal(sp.cycle, 4);
+        if (sp.done) {
+            done = 1;
+            break;
+        }
+    }
+    assert_true(done);
+    assert_int_equal(max_steady, 3);
+    /* a later change before the boundary replaces the pending one */
+    fin_gait_params_t c = params(1.0f, 10.0f, 10.0f, 0.0f, 0, FIN_GAIT_FORWARD);
+    fin_gait_params_t dd = params(1.0f, 50.0f, 10.0f, 0.0f, 0, FIN_GAIT_FORWARD);
+    assert_int_equal(fin_gait_start(&g, &c, 0), FIN_OK);
+    assert_int_equal(fin_gait_retarget(&g, &b, 700000), FIN_OK);
+    assert_int_equal(fin_gait_retarget(&g, &dd, 900000), FIN_OK);
+    assert_int_equal(first_change(&g, 900000, 2000000, &sp), 1500000);
+    assert_int_equal(sp.cycle, 2);
+    sp = eval_at(&g, 1500000 + 250000); /* the blend's end (a quarter cycle at 1 Hz): the new gait's stroke peak */
+    assert_true(fabs(fabs((double)sp.stroke_deg) - 50.0) < 0.05);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -278,6 +482,11 @@ int main(void)
         cmocka_unit_test(test_stop_during_ramp_in),
         cmocka_unit_test(test_duration),
         cmocka_unit_test(test_rejects_bad_arguments),
+        cmocka_unit_test(test_retarget_takes_effect_at_the_next_boundary),
+        cmocka_unit_test(test_retarget_continuity_through_the_blend),
+        cmocka_unit_test(test_retarget_cycle_counter_continues),
+        cmocka_unit_test(test_retarget_refusals_leave_the_gait_untouched),
+        cmocka_unit_test(test_retarget_cycles_count_from_the_boundary),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
