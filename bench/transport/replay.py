@@ -19,6 +19,7 @@ from bench.replay.script import ScriptError, load
 from bench.transport.base import TransportError
 
 REPLAY_OPTIONS = ("speed", "stall_s")
+SPIN_S = 0.0005  #: the last half millisecond before a deadline is waited out by yielding, not sleeping
 STALL_S = 3.0  #: wall seconds the stream may wait for a host command once the host has everything before it
 
 
@@ -88,8 +89,10 @@ class ReplayLink:
             if end is not None and now >= end:
                 return b""
             until = min(x for x in (wake, end, now + 0.05) if x is not None)
-            if until > now:
-                self.sleep(until - now)
+            if until - now > SPIN_S:
+                self.sleep(until - now - SPIN_S)
+            elif until > now:
+                self.sleep(0)  # the last stretch: yield, then look again (sleep() alone overshoots by ~0.1 ms+)
 
     def _check_stall(self, now: float, wake: float | None) -> None:
         blocked = self.mock.blocked_on() if wake is None else None
