@@ -1,0 +1,236 @@
+"""The closed loop's plant on a device (hardware in the loop): each cycle's gait by SET_GAIT on the running fin.
+
+`DevicePlant.run_cycle(gait)` sends the gait (the first call: TARE, SET_GAIT, START; later calls: SET_GAIT while
+RUNNING, which the firmware applies at the next cycle boundary and reports with EVENT GAIT_STARTED naming that
+cycle), then consumes frames until that cycle has ended and returns its measured means: thrust from load_x and
+power P = V (I_stroke + I_pitch) (paper Eq. 2), in units through the calibration (analysis.units.channel_constants;
+bench.calibration.nominal() by default) with the load-cell zeros from the TARE taken before the start. Against
+the simulated bench the cycle's SIM_TRUTH is kept beside the measurement (`DeviceCycle.truth_*`).
+
+Timing: the next gait is known only after this cycle's measurement, and by then the device has begun the next
+cycle with the gait it holds (in lockstep fin-sim runs a window of blocks ahead of the host). So a SET_GAIT lands
+in that cycle and takes effect at the boundary after it: the device runs one *hold* cycle (the previous gait,
+unblended) between measured cycles. Every measured cycle ran the gait the selector chose (blended in over its first
+quarter cycle, as the firmware does). Hold cycles are counted in `DeviceCycle.hold_cycles`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from analysis.units import channel_constants
+from bench.calibration import Calibration, nominal
+from bench.device import Device, DeviceError, DeviceLost, NackError, Received
+from protocol.messages import (
+    LIMITS,
+    Ack,
+    Direction,
+    Event,
+    EventKind,
+    Nack,
+    Samples,
+    SetGait,
+    SimTruth,
+    Start,
+    State,
+    Status,
+    Stop,
+    Tare,
+    TareResult,
+)
+
+FAULT_KINDS = (EventKind.FAULT, EventKind.WATCHDOG_TRIP, EventKind.ESTOP)
+#: SET_GAIT.cycles for a gait that runs until the next SET_GAIT or STOP: 0 where the protocol allows it, else its
+#: maximum (every SET_GAIT restarts the count, so the loop never reaches it)
+RUN_ON_CYCLES = 0 if LIMITS[("SET_GAIT", "cycles")][0] == 0 else int(LIMITS[("SET_GAIT", "cycles")][1] or 1000)
+
+
+@dataclass(frozen=True)
+class DeviceCycle:
+    """One measured device cycle: which cycle, its gait, the measured means, SIM_TRUTH (None on a real bench)."""
+
+    device_cycle: int
+    gait: tuple[float, float, float, float, int]
+    thrust_n: float
+    power_w: float
+    samples: int
+    hold_cycles: int
+    truth_thrust_n: float | None
+    truth_power_w: float | None
+    device_time_us: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (a CSV/JSON row)."""
+        return asdict(self)
+
+
+class _Scale:
+    """Raw counts -> thrust (N) and power (W) with a calibration and the load-cell zero from a TARE."""
+
+    def __init__(self, calibration: dict[str, Any], tare: TareResult | None) -> None:
+        self.gain = {k: channel_constants(calibration, k) for k in
+                     ("load_x", "stroke_current", "pitch_current", "supply")}
+        if tare is not None and tare.samples > 0:
+            self.gain["load_x"] = (self.gain["load_x"][0], float(tare.offset_x))
+
+    def units(self, raw: np.ndarray, name: str) -> np.ndarray:
+        gain, offset = self.gain[name]
+        return (raw[name].astype(np.float64) - offset) * gain
+
+    def thrust_power(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample thrust and electrical power."""
+        v = self.units(raw, "supply")
+        return self.units(raw, "load_x"), v * (self.units(raw, "stroke_current") + self.units(raw, "pitch_current"))
+
+
+def set_gait_message(gait: np.ndarray, cycles: int = RUN_ON_CYCLES) -> SetGait:
+    """SET_GAIT for a gait row (f, stroke, pitch, offset, direction 0/1)."""
+    g = np.asarray(gait, float)
+    return SetGait(frequency_hz=float(g[0]), stroke_amplitude_deg=float(g[1]), pitch_amplitude_deg=float(g[2]),
+                   stroke_pitch_offset_deg=float(g[3]), cycles=cycles,
+                   direction=Direction.BACKWARD if int(round(g[4])) else Direction.FORWARD)
+
+
+class DevicePlant:
+    """The loop's Plant over a bench.device.Device: one selector gait per measured device cycle."""
+
+    def __init__(self, device: Device, calibration: Calibration | dict[str, Any] | None = None,
+                 tare_samples: int = 500, frame_timeout_s: float = 10.0,
+                 on_frame: Callable[[Received], None] | None = None) -> None:
+        cal = nominal() if calibration is None else calibration
+        self.calibration = cal.to_dict() if isinstance(cal, Calibration) else cal
+        self.device = device
+        self.tare_samples = tare_samples
+        self.frame_timeout_s = frame_timeout_s
+        self.on_frame = on_frame
+        self.cycles: list[DeviceCycle] = []
+        self.nacks = 0
+        self.started = False
+        self._scale: _Scale | None = None
+        self._truth: dict[int, SimTruth] = {}
+        self._acc: dict[int, list[np.ndarray]] = {}
+        self._newest_cycle = 0
+        self._device_us = 0
+        self._started_cycle: int | None = None
+        self._reply: Ack | Nack | None = None
+        self._tare: TareResult | None = None
+
+    @classmethod
+    def open(cls, url: str, **kwargs: Any) -> DevicePlant:
+        """Opens the device a URL names (sim://MATERIAL, a serial port...) and says HELLO."""
+        return cls(Device.open(url), **kwargs)
+
+    # ------------------------------------------------------------------ frames
+
+    def _next(self) -> Received:
+        r = self.device.next_received(timeout=self.frame_timeout_s)
+        if r is None:
+            raise DeviceLost(f"no frame from the device within {self.frame_timeout_s:g} s")
+        self._on(r)
+        return r
+
+    def _on(self, r: Received) -> None:
+        m = r.message
+        if self.on_frame is not None:
+            self.on_frame(r)
+        if isinstance(m, Samples) and len(m.samples):
+            self._device_us = m.t0_us + (len(m.samples) - 1) * m.period_us
+            cyc = m.samples["cycle"].astype(np.int64)
+            for c in np.unique(cyc):
+                if c >= 1:
+                    self._acc.setdefault(int(c), []).append(m.samples[cyc == c])
+            self._newest_cycle = max(self._newest_cycle, int(cyc.max()))
+        elif isinstance(m, SimTruth):
+            self._truth[m.cycle] = m
+        elif isinstance(m, Event):
+            if m.kind in FAULT_KINDS:
+                raise DeviceError(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
+            if m.kind == EventKind.GAIT_STARTED:
+                self._started_cycle = int(m.cycle)
+        elif isinstance(m, Status) and m.state in (State.FAULT, State.ESTOP):
+            raise DeviceError(f"device entered {State(m.state).name} (fault flags {m.fault_flags:#x})")
+        elif isinstance(m, Ack | Nack):
+            self._reply = m
+        elif isinstance(m, TareResult):
+            self._tare = m
+
+    def _command(self, message: Any) -> None:
+        """Sends a command and consumes frames (in order, through _on) up to its ACK; NackError on NACK."""
+        self._reply = None
+        seq = self.device.send(message)
+        while True:
+            self._next()
+            r = self._reply
+            if r is not None and r.command == message.TYPE and r.command_seq == seq:
+                if isinstance(r, Nack):
+                    self.nacks += 1
+                    raise NackError(message.NAME, r)
+                return
+
+    # ------------------------------------------------------------------ cycles
+
+    def _start(self, gait: np.ndarray) -> None:
+        if self.tare_samples:
+            self._command(Tare(samples=self.tare_samples))
+            while self._tare is None:
+                self._next()
+        self._scale = _Scale(self.calibration, self._tare)
+        self._command(set_gait_message(gait))
+        self._started_cycle = None
+        self._command(Start())
+        self.started = True
+
+    def run_cycle(self, gait: np.ndarray) -> tuple[float, float]:
+        """Runs `gait` for one device cycle (from the next boundary) and returns its measured thrust (N), power (W)."""
+        if not self.started:
+            self._start(gait)
+            target = 1  # the ramp-in is cycle 0; the gait's first steady cycle is 1
+        else:
+            self._started_cycle = None
+            self._command(set_gait_message(gait))
+            while self._started_cycle is None:
+                self._next()
+            target = self._started_cycle
+        while self._newest_cycle <= target:  # a sample of the next cycle: this one's samples are all in
+            self._next()
+        raw = np.concatenate(self._acc.pop(target))
+        for c in [c for c in self._acc if c < target]:
+            del self._acc[c]
+        assert self._scale is not None
+        thrust, power = self._scale.thrust_power(raw)
+        truth = self._truth.pop(target, None)
+        for c in [c for c in self._truth if c < target]:
+            del self._truth[c]
+        g = np.asarray(gait, float)
+        rec = DeviceCycle(target, (float(g[0]), float(g[1]), float(g[2]), float(g[3]), int(round(g[4]))),
+                          float(thrust.mean()), float(power.mean()), len(raw),
+                          target - self.cycles[-1].device_cycle - 1 if self.cycles else 0,
+                          None if truth is None else float(truth.thrust_n),
+                          None if truth is None else float(truth.power_w), self._device_us)
+        self.cycles.append(rec)
+        return rec.thrust_n, rec.power_w
+
+    def close(self) -> None:
+        """STOP (the fin ramps out), wait for STOPPED, close the link; safe to call twice."""
+        try:
+            if self.started:
+                self.started = False
+                self._command(Stop())
+                for _ in range(10_000):
+                    m = self._next().message
+                    if isinstance(m, Event) and m.kind in (EventKind.STOPPED, EventKind.GAIT_DONE):
+                        break
+        except DeviceError:
+            pass
+        finally:
+            self.device.close()
+
+    def __enter__(self) -> DevicePlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
