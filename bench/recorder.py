@@ -13,7 +13,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
-from bench import schemas
+from bench import can_schema, schemas
 from protocol.messages import SAMPLE_DTYPE, EventKind, FaultFlag, State
 
 CHUNK_SIZE = 64 * 1024  #: small chunks bound what a crash can lose (DESIGN.md section 5)
@@ -69,7 +69,7 @@ class GaitRecorder:
                 schema_ids[name] = register_schema(self._w, schemas.CLASSES[name])
             self._channels[topic] = self._w.register_channel(topic, "protobuf", schema_ids[name])
         self._raw_offset = {"/raw/tx": 0, "/raw/rx": 0}
-        self._seq: dict[str, int] = dict.fromkeys(schemas.TOPICS, 0)
+        self._seq: dict[str, int] = dict.fromkeys([*schemas.TOPICS, can_schema.TOPIC], 0)
         strings = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
         self._w.add_metadata(METADATA_NAME, strings)
         for name, (media_type, data) in (attachments or {}).items():
@@ -83,6 +83,17 @@ class GaitRecorder:
         self._seq[topic] += 1
         self._w.add_message(self._channels[topic], log_time_ns, message.SerializeToString(),
                             log_time_ns if publish_time_ns is None else publish_time_ns, self._seq[topic])
+
+    def can_frame(self, frame: Any, log_time_ns: int) -> None:
+        """One raw CAN frame seen on the bus (a bench.transport.can_bus.CapturedFrame), for can-export.
+
+        The /can/frames channel is registered on the first frame, so serial recordings do not carry it.
+        """
+        if can_schema.TOPIC not in self._channels:
+            self._channels[can_schema.TOPIC] = can_schema.register(self._w)
+        self._seq[can_schema.TOPIC] += 1
+        self._w.add_message(self._channels[can_schema.TOPIC], log_time_ns, can_schema.encode(frame), log_time_ns,
+                            self._seq[can_schema.TOPIC])
 
     def raw(self, direction: str, data: bytes, log_time_ns: int) -> None:
         """Bytes as written to (`tx`) or read from (`rx`) the device, in the chunks they moved in."""
