@@ -116,13 +116,22 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
 
     if (plant_models is None) == (device is None):
         raise click.UsageError("give exactly one of --plant MODELS or --device URL")
-    if device is not None:
-        raise click.ClickException("--device: the device plant adapter is not written yet (needs a per-cycle "
-                                   "SET_GAIT on a running fin); use --plant analytic or a MODELS directory")
     m = _parse(Mission, mission)
     w = _parse(Weights, weights)
     _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps))  # type: ignore[arg-type]
-    plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS)  # type: ignore[arg-type]
+    from bench.device import DeviceError
+
+    if device is not None:
+        from analysis.closed_loop.device_plant import DevicePlant
+        from bench.transport import TransportError
+
+        try:
+            plant = DevicePlant.open(device)
+        except (DeviceError, TransportError, OSError) as exc:
+            raise click.ClickException(f"--device {device}: {exc}") from None
+    else:
+        plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS)  # type: ignore
+        plant = ModelPlant(plant_model, seed=seed)
     from tqdm import tqdm
 
     from analysis.closed_loop.controller import ControllerGains
@@ -131,11 +140,23 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     lo, hi = reachable_thrust(sel.model)
     gains = ControllerGains(max_thrust_n=hi, min_thrust_n=lo)
     click.echo(f"requests limited to the selector's reachable thrust {lo:+.3f} .. {hi:+.3f} N")
-    with tqdm(total=cycles, unit="cycle", desc="closed loop") as bar:
-        records = run_closed_loop(m, sel, ModelPlant(plant_model, seed=seed), w, cycles,  # type: ignore[arg-type]
-                                  gains=gains, seed=seed, on_cycle=lambda r: bar.update())
+    try:
+        with tqdm(total=cycles, unit="cycle", desc="closed loop") as bar:
+            records = run_closed_loop(m, sel, plant, w, cycles,  # type: ignore[arg-type]
+                                      gains=gains, seed=seed, on_cycle=lambda r: bar.update())
+    except DeviceError as exc:
+        raise click.ClickException(f"--device {device}: {exc}") from None
+    finally:
+        if device is not None:
+            plant.close()  # type: ignore[union-attr]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if device is not None:  # the device side of each cycle: device cycle index, samples, hold cycles, SIM_TRUTH
+        rows = [c.as_dict() for c in plant.cycles]  # type: ignore[union-attr]
+        with (out / "device_cycles.csv").open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
     with (out / "cycles.csv").open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(records[0].as_dict()))
         writer.writeheader()
@@ -145,7 +166,8 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     plot_run(records, m, out)  # type: ignore[arg-type]
     for k, v in s.items():
         click.echo(f"{k:32s} {v:.4f}")
-    click.echo(f"wrote {out}/cycles.csv, summary.json, trajectory.png, losses.png")
+    extra = ", device_cycles.csv" if device is not None else ""
+    click.echo(f"wrote {out}/cycles.csv, summary.json, trajectory.png, losses.png{extra}")
 
 
 @click.command()

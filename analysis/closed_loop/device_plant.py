@@ -112,6 +112,7 @@ class DevicePlant:
         self.started = False
         self._scale: _Scale | None = None
         self._truth: dict[int, SimTruth] = {}
+        self.truth_seen = False  #: a SIM_TRUTH arrived: the simulated bench
         self._acc: dict[int, list[np.ndarray]] = {}
         self._newest_cycle = 0
         self._device_us = 0
@@ -146,6 +147,7 @@ class DevicePlant:
             self._newest_cycle = max(self._newest_cycle, int(cyc.max()))
         elif isinstance(m, SimTruth):
             self._truth[m.cycle] = m
+            self.truth_seen = True
         elif isinstance(m, Event):
             if m.kind in FAULT_KINDS:
                 raise DeviceError(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
@@ -196,6 +198,10 @@ class DevicePlant:
                 self._next()
             target = self._started_cycle
         while self._newest_cycle <= target:  # a sample of the next cycle: this one's samples are all in
+            self._next()
+        # fin-sim sends SIM_TRUTH for a cycle just after the step that begins the next one (so possibly after the
+        # block holding that step's sample): wait for it, or at most until the next cycle has ended too
+        while self.truth_seen and target not in self._truth and self._newest_cycle <= target + 1:
             self._next()
         raw = np.concatenate(self._acc.pop(target))
         for c in [c for c in self._acc if c < target]:
