@@ -25,7 +25,7 @@ Y_LABEL = "commanded pitch amplitude Θ (deg)"
 METRICS = {
     "thrust_n": ("mean thrust F (N)", "viridis"),
     "power_w": ("mean power P (W)", "magma"),
-    "figure_of_merit_tip": ("figure of merit η = F v / P (-), v: tip speed (meas. Φ)", "viridis"),
+    "figure_of_merit_tip": ("figure of merit η = F v / P (-), v: tip speed, measured Φ", "viridis"),
     "figure_of_merit_tip_commanded": ("figure of merit η (-), v from commanded Φ", "viridis"),
     "figure_of_merit": ("figure of merit η (-), v = 1 m/s", "viridis"),
 }
@@ -111,7 +111,7 @@ def _panel(ax: Axes, source: Source, df: pd.DataFrame, metric: str, levels: np.n
 def _colourbar(fig: Figure, mappable, axes: list[Axes], label: str) -> None:
     if mappable is None:  # nothing drawn in this row: a labelled empty bar still names the quantity
         mappable = plt.cm.ScalarMappable(cmap="viridis")
-    cb = fig.colorbar(mappable, ax=axes, shrink=0.9, pad=0.02)
+    cb = fig.colorbar(mappable, ax=axes, shrink=0.9, pad=0.015, fraction=0.04 if len(axes) <= 3 else 0.025)
     cb.set_label(label, fontsize=8)
     cb.ax.tick_params(labelsize=7)
 
@@ -119,8 +119,11 @@ def _colourbar(fig: Figure, mappable, axes: list[Axes], label: str) -> None:
 def _grid(source: Source, materials: list[str], rows: list[tuple[str, float, float, str]], title: str,
           shared_scale: bool) -> Figure:
     """rows x materials panels; each row is (metric, frequency, offset, row label)."""
-    fig, axes = plt.subplots(len(rows), len(materials), figsize=(4.2 * len(materials) + 1.6, 3.4 * len(rows)),
-                             squeeze=False, layout="constrained")
+    # a fixed layout: matplotlib's constrained layout would double the drawing time of these many-panel figures
+    width, height = 4.2 * len(materials) + 2.2, 3.4 * len(rows) + 0.9
+    fig, axes = plt.subplots(len(rows), len(materials), figsize=(width, height), squeeze=False,
+                             gridspec_kw={"left": 0.6 / width, "right": 1 - 1.0 / width, "top": 1 - 0.75 / height,
+                                          "bottom": 0.85 / height, "hspace": 0.42, "wspace": 0.27})
     slices = [[source.at(m, f, o) for m in materials] for _, f, o, _ in rows]
     all_levels = _levels([s[metric] for (metric, *_), row in zip(rows, slices, strict=True) for s in row])
     last = None
@@ -137,9 +140,9 @@ def _grid(source: Source, materials: list[str], rows: list[tuple[str, float, flo
         _colourbar(fig, last, list(axes.ravel()), METRICS[rows[0][0]][0])
     handles, labels = axes[0, 0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles[:1], labels[:1], loc="outside lower center", fontsize=8, facecolor="0.6")
-    width = int(38 * len(materials) + 20)
-    fig.suptitle("\n".join([title, *textwrap.wrap(source.label, width)]), fontsize=10)
+        fig.legend(handles[:1], labels[:1], loc="lower center", fontsize=8, facecolor="0.6")
+    chars = int(38 * len(materials) + 20)
+    fig.suptitle("\n".join([title, *textwrap.wrap(source.label, chars)]), fontsize=10, y=1 - 0.08 / height, va="top")
     return fig
 
 

@@ -86,10 +86,9 @@ def test_r_tip_changes_the_tip_figure_of_merit(three_fin_dataset: Path) -> None:
 
 def test_with_models(three_fin_dataset: Path, tmp_path: Path) -> None:
     models = tmp_path / "models"
-    for m in ("rigid", "pdms-1-10", "pdms-1-20"):
-        data = load_material(three_fin_dataset, m)
-        model, rep = train(data, "quartic", TrainSettings(seed=0), progress=False)
-        save_model(model, data, rep, models)
+    data = load_material(three_fin_dataset, "pdms-1-10")  # one fin keeps the test fast; the others say "too few"
+    model, rep = train(data, "quartic", TrainSettings(seed=0), progress=False)
+    save_model(model, data, rep, models)
     out = tmp_path / "rm"
     code, text = _run(str(three_fin_dataset), "--models", str(models), "--family", "dnn", "-o", str(out))
     assert code == 0, text
