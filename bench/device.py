@@ -110,9 +110,14 @@ class Device:
 
     @classmethod
     def attach(cls, link: Link, keepalive_s: float | None = KEEPALIVE_S, **kwargs: Any) -> Device:
-        """A client on an open link; the wall-clock keep-alive only where the link is not the lockstep sim://."""
+        """A client on an open link; the wall-clock keep-alive only where the link is not lockstep.
+
+        A link says so with a `lockstep` attribute (fin-bus CAN nodes); otherwise a sim:// URL is lockstep.
+        """
         url = getattr(link, "url", "")
-        return cls(link, heartbeat_s=None if is_sim_url(url) else keepalive_s, **kwargs)
+        lockstep = getattr(link, "lockstep", None)
+        lockstep = is_sim_url(url) if lockstep is None else bool(lockstep)
+        return cls(link, heartbeat_s=None if lockstep else keepalive_s, **kwargs)
 
     @classmethod
     def open(cls, url: str, connect: bool = True, **kwargs: Any) -> Device:

@@ -55,6 +55,8 @@ class CanLink:
         self.node = node
         self.timeout = timeout
         self.inbox = mux.inbox(node)
+        #: a node of the simulated bus (fin-bus) paces in lockstep like sim://: no wall-clock keep-alives
+        self.lockstep = channel_is_simulated(mux.key[1])
         self._pending = bytearray()  # host bytes not yet ended by 0x00
         self.frames_sent = 0
         self.chunks_dropped = 0
@@ -101,6 +103,13 @@ class CanLink:
         if not self._closed:
             self._closed = True
             release(self.mux)
+
+
+def channel_is_simulated(channel: str) -> bool:
+    """Whether a CAN channel is the slcan pty of a fin-bus started in this process."""
+    from bench.transport.can_sim import SIMULATED_PORTS
+
+    return channel in SIMULATED_PORTS
 
 
 def open_url(url: str) -> CanLink:

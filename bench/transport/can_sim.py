@@ -11,6 +11,8 @@ from bench.transport.base import TransportError
 from bench.transport.sim import MATERIALS_DIR, REPO
 
 FIN_BUS_DEFAULT = REPO / "firmware" / "build" / "fin-bus"
+#: slcan ports served by a running fin-bus: links to them are lockstep (no wall-clock keep-alives)
+SIMULATED_PORTS: set[str] = set()
 
 
 def fin_bus_path() -> Path:
@@ -42,6 +44,7 @@ class FinBus:
             self.stop()
             raise TransportError(f"fin-bus did not start: {line.strip() or 'no PORT line within 10 s'}")
         self.port = line.split(None, 1)[1].strip()
+        SIMULATED_PORTS.add(self.port)
 
     def url(self, node: int) -> str:
         """The can:// URL of one node on this bus."""
