@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import queue
 import socket
 import time
 from collections.abc import Callable
@@ -282,6 +283,7 @@ class Runner:
         self.recorder = rec
         assert self.device is not None
         self.device.tap = rec.raw
+        can_frames = self._capture_can()
         errors_at_start = self._link_errors_since({})
         try:
             rec.gait(step.to_dict(), c.cycles, time.time_ns())
@@ -308,6 +310,7 @@ class Runner:
                      "samples_expected": a.expected(), "samples_received": a.received, "samples_lost": lost,
                      "samples_dropped_device": a.dropped_device}
             rec.link_stats(stats, time.time_ns())
+            self._record_can(rec, can_frames)
             gait_lost, gait_expected = a.gait_loss()
             if lost:
                 self.ctx.ui.warn(f"{step.gait_id}: {lost} of {a.expected()} samples missing "
@@ -320,12 +323,33 @@ class Runner:
             self._keep_failed(rec, attempt)
             raise
         finally:
+            self._stop_can_capture(can_frames)
             if self.device is not None:
                 self.device.tap = None
             self.recorder = None
             self.step = None
             if not rec._closed:
                 rec.abort()
+
+    def _capture_can(self) -> queue.SimpleQueue | None:
+        """Over can://, collect the bus's raw frames (python-can's Notifier thread puts, the runner drains)."""
+        mux = getattr(self.device.link if self.device else None, "mux", None)
+        if mux is None:
+            return None
+        frames: queue.SimpleQueue = queue.SimpleQueue()
+        mux.captures.append(frames.put)
+        return frames
+
+    def _record_can(self, rec: GaitRecorder, frames: queue.SimpleQueue | None) -> None:
+        """Write the gait's captured CAN frames into its recording's /can/frames channel."""
+        while frames is not None and not frames.empty():
+            frame = frames.get_nowait()
+            rec.can_frame(frame, int(frame.timestamp * 1e9))
+
+    def _stop_can_capture(self, frames: queue.SimpleQueue | None) -> None:
+        mux = getattr(self.device.link if self.device else None, "mux", None)
+        if mux is not None and frames is not None and frames.put in mux.captures:
+            mux.captures.remove(frames.put)
 
     def _link_errors_since(self, before: dict[str, int]) -> dict[str, int]:
         """Decoder error counts and frames lost since `before` (an earlier result; {} for the totals)."""

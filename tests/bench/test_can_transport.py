@@ -167,3 +167,21 @@ def test_campaign_over_can_gives_the_serial_dataset(tmp_path: Path) -> None:
         noise = 3 * np.maximum(s[std], c[std]) + 0.005
         assert ((s[col] - c[col]).abs() <= noise).all(), (col, list(s[col]), list(c[col]))
     assert ((s["measured_stroke_amplitude_deg"] - c["measured_stroke_amplitude_deg"]).abs() < 0.5).all()
+    # CAN traffic travels inside the campaign's recordings and exports to BLF for existing CAN tools
+    recording = sorted((tmp_path / "rec-can").glob("*.mcap"))[0]
+    assert "/can/frames" in {ch.topic for ch in _summary(recording).channels.values()}
+    assert "/can/frames" not in {ch.topic for ch in _summary(sorted((tmp_path / "rec-serial").glob("*.mcap"))[0])
+                                 .channels.values()}
+    blf = tmp_path / "gait.blf"
+    exp = _finbench("can-export", str(recording), "-o", str(blf), cwd=tmp_path)
+    assert exp.returncode == 0, exp.stderr[-2000:]
+    with can.BLFReader(str(blf)) as reader:
+        frames = list(reader)
+    assert len(frames) > 100 and all(f.is_extended_id for f in frames)
+
+
+def _summary(path: Path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        return make_reader(fh).get_summary()
