@@ -81,7 +81,8 @@ def compare(a: Flight, b: Flight) -> dict[str, float | None]:
 def headline(selector: Selector, requests: np.ndarray, plants: tuple[Plant, Plant] | None = None,
              seed: int = 0) -> dict[str, float | None]:
     """Both headline weights over the same requests (each on its own plant, if given, so neither inherits the
-    other's device state); the comparison of `compare`."""
+    other's device state); the comparison of `compare`. Two fin-sims open together trip the idle one's watchdog
+    (its host stays silent past the grace): open one per weight in turn and use fly + compare instead."""
     a, b = (fly(selector, requests, w, None if plants is None else plants[i], seed)
             for i, w in enumerate(HEADLINE_WEIGHTS))
     return compare(a, b)

@@ -18,7 +18,7 @@ import numpy as np
 from analysis.closed_loop.controller import ControllerGains, Mission
 from analysis.closed_loop.device_plant import DevicePlant
 from analysis.closed_loop.loop import run_closed_loop, summary
-from analysis.headline import headline
+from analysis.headline import HEADLINE_WEIGHTS, compare, fly
 from analysis.inverse.forward import load_forward_model, reachable_thrust
 from analysis.inverse.losses import Weights
 from analysis.inverse.search import Selector
@@ -57,10 +57,13 @@ def main() -> None:
     for mat in a.materials.split(","):
         sel = Selector(load_forward_model(a.models, mat, a.family), "gps")
         t0 = time.perf_counter()
-        with DevicePlant.open(f"sim://{mat}?seed=1") as p1, DevicePlant.open(f"sim://{mat}?seed=2") as p2:
-            rows[mat] = headline(sel, requests, (p1, p2), a.seed)
-            nacks = p1.nacks + p2.nacks
-            holds = sum(c.hold_cycles for c in p1.cycles + p2.cycles)
+        flights, nacks, holds = [], 0, 0
+        for i, w in enumerate(HEADLINE_WEIGHTS):  # one fin-sim at a time: an idle one would trip its watchdog
+            with DevicePlant.open(f"sim://{mat}?seed={i + 1}") as plant:
+                flights.append(fly(sel, requests, w, plant, a.seed))
+            nacks += plant.nacks
+            holds += sum(c.hold_cycles for c in plant.cycles)
+        rows[mat] = compare(*flights)
         print(f"{mat}: {2 * len(requests)} measured cycles ({holds} hold cycles, {nacks} NACKs) in "
               f"{time.perf_counter() - t0:.1f} s", flush=True)
     print(f"\nheadline, {a.request_set} request set, seed {a.seed}, {a.requests - 10} requests after the first 10, "
