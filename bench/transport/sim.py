@@ -1,7 +1,8 @@
 """sim://MATERIAL?seed=S&speed=X: fin-sim (firmware core + plant) launched on a pseudo-terminal, opened with pyserial.
 
-Faults (byte loss, corruption, stalls) will be URL options of sim:// or of a fault proxy (DESIGN rule 5); options
-not listed in SIM_OPTIONS are refused by name now.
+Faults (bit errors, lost and duplicated bytes, stalls, disconnects, resets) are URL options of sim:// (DESIGN rule 5):
+they wrap the pty in bench.transport.faults.FaultLink and never reach fin-sim's command line. Options listed in
+neither SIM_OPTIONS nor FAULT_OPTIONS are refused by name.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from urllib.parse import parse_qsl, urlsplit
 
 from bench.transport.base import Link, TransportError
+from bench.transport.faults import FAULT_OPTIONS, FaultSpec, open_with_faults, parse_fault_options
 from bench.transport.serial_port import SerialLink
 
 REPO = Path(__file__).resolve().parents[2]
@@ -92,7 +94,10 @@ class SimLink(SerialLink):
 
 
 def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
-    """sim://MATERIAL?opt=value... -> (material, options); one-line TransportError for anything unknown."""
+    """sim://MATERIAL?opt=value... -> (material, fin-sim options); one-line TransportError for anything unknown.
+
+    Fault options (FAULT_OPTIONS) are accepted and left out of the result: parse_sim_faults reads them.
+    """
     parts = urlsplit(url)
     material = (parts.netloc + parts.path).strip("/")
     valid = sim_materials()
@@ -100,8 +105,11 @@ def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
         raise TransportError(f"unknown material '{material}' in {url} (valid: {', '.join(valid)})")
     options: dict[str, str] = {}
     for key, value in parse_qsl(parts.query, keep_blank_values=True):
+        if key in FAULT_OPTIONS:
+            continue
         if key not in SIM_OPTIONS:
-            raise TransportError(f"unknown option '{key}' in {url} (valid: {', '.join(SIM_OPTIONS)})")
+            valid = ", ".join([*SIM_OPTIONS, *FAULT_OPTIONS])
+            raise TransportError(f"unknown option '{key}' in {url} (valid: {valid})")
         options[key] = value
     if "speed" in options and options["speed"] != "max":
         try:
@@ -112,10 +120,22 @@ def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
     return material, options
 
 
-def open_url(url: str) -> SimLink:
-    """Launch fin-sim for a sim:// URL and open its pseudo-terminal."""
+def parse_sim_faults(url: str) -> FaultSpec:
+    """The fault options of a sim:// URL (their seed defaults to the URL's seed)."""
+    faults = {k: v for k, v in parse_qsl(urlsplit(url).query, keep_blank_values=True) if k in FAULT_OPTIONS}
+    _, options = parse_sim_url(url)
+    try:
+        seed = int(options.get("seed", "0"))
+    except ValueError:
+        seed = 0
+    return parse_fault_options(faults, url, seed)
+
+
+def open_url(url: str) -> Link:
+    """Launch fin-sim for a sim:// URL and open its pseudo-terminal (through the fault link if faults are asked)."""
     material, options = parse_sim_url(url)
-    return SimLink(url, material, options)
+    spec = parse_sim_faults(url)
+    return open_with_faults(url, spec, lambda: SimLink(url, material, options))
 
 
 def wait_closed(link: Link, timeout: float = 5.0) -> None:
