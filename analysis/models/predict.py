@@ -12,7 +12,7 @@ import torch
 from analysis.gait_space import GAIT_COLUMNS
 from analysis.models.artifacts import load_model, model_paths
 from analysis.models.base import ForwardNet
-from analysis.models.neural import LSTM
+from analysis.models.neural import LSTM, DenseFastPath
 
 #: rows per forward pass for very large batches (bounds the LSTM's activation memory)
 CHUNK = 32768
@@ -31,11 +31,13 @@ class ForwardModel:
     already contiguous float32.
     """
 
-    def __init__(self, net: ForwardNet, card: dict[str, Any]) -> None:
+    def __init__(self, net: ForwardNet, card: dict[str, Any], fast: bool = True) -> None:
         self.net = net.eval()
         self.card = card
         self.family: str = card["family"]
         self.material: str = card["material"]
+        #: lean torch forward pass exported from the same weights (dense families only; None: torch runs every call)
+        self.fast: DenseFastPath | None = DenseFastPath.from_net(self.net) if fast else None
 
     @classmethod
     def load(cls, path: Path | str, material: str | None = None, family: str | None = None) -> ForwardModel:
@@ -53,11 +55,12 @@ class ForwardModel:
         x = np.asarray(gaits, dtype=np.float32)
         single = x.ndim == 1
         t = torch.from_numpy(np.ascontiguousarray(x.reshape(1, -1) if single else x))
+        fwd = self.fast if self.fast is not None else self.net
         with torch.inference_mode():
             if len(t) <= CHUNK:
-                out = self.net(t).numpy()
+                out = fwd(t).numpy()
             else:
-                out = np.concatenate([self.net(t[i:i + CHUNK]).numpy() for i in range(0, len(t), CHUNK)])
+                out = np.concatenate([fwd(t[i:i + CHUNK]).numpy() for i in range(0, len(t), CHUNK)])
         return out[0] if single else out
 
     def predict_history(self, gaits: np.ndarray) -> np.ndarray:

@@ -51,3 +51,24 @@ def test_backward_gaits_predict_backward_thrust(trained):
     bwd = fwd.copy()
     bwd[0, 4] = 1
     assert fm.predict(fwd)[0, 0] > 0.3 and fm.predict(bwd)[0, 0] < -0.1
+
+
+@pytest.mark.parametrize("family", ["mlp", "dnn"])
+def test_dense_fast_path_matches_the_module(trained, family):
+    """The inverse search's fast path (lean torch calls on the same weights) gives the module's outputs to 1e-6."""
+    fm = ForwardModel.load(trained["cards"][family])
+    assert fm.fast is not None
+    slow = ForwardModel(fm.net, fm.card, fast=False)
+    rng = np.random.default_rng(7)
+    for n in (1, 7, 48, 1500):
+        x = np.column_stack([rng.uniform(0.75, 2, n), rng.uniform(0, 55, n), rng.uniform(0, 55, n),
+                             rng.uniform(-22.5, 45, n), rng.integers(0, 2, n)]).astype(np.float32)
+        fast_out, slow_out = fm.predict(x), slow.predict(x)
+        assert fast_out.dtype == np.float32 and fast_out.shape == (n, 2)
+        np.testing.assert_allclose(fast_out, slow_out, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(fm.predict(x[3]), slow.predict(x[3]), rtol=1e-6, atol=1e-6)
+
+
+def test_other_families_keep_the_module_forward(trained):
+    for family in ("linear", "quartic", "cnn", "lstm"):
+        assert ForwardModel.load(trained["cards"][family]).fast is None
