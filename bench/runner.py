@@ -16,7 +16,7 @@ from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
 from bench.device import Device, DeviceError, DeviceLost, Received
 from bench.recorder import Finished, GaitRecorder, fault_names
-from bench.transport import Link
+from bench.transport import Link, TransportError
 from protocol.messages import (
     PROTOCOL_MAJOR,
     PROTOCOL_MINOR,
@@ -160,7 +160,7 @@ class Runner:
                 self.connect()
                 self.ctx.ui.warn("reconnected")
                 return
-            except (DeviceLost, OSError) as exc:
+            except (DeviceLost, OSError, TransportError) as exc:  # TransportError: the port is not back yet
                 self.ctx.ui.warn(f"reconnect failed: {exc}")
         raise DeviceLost(f"{self.ctx.device_url}: still unreachable after {len(BACKOFF_S)} tries; check the cable "
                          "and the port, then `finbench resume DIR`")

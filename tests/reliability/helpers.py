@@ -1,0 +1,97 @@
+"""Campaign helpers for the reliability suite: campaign files, `finbench run/resume` in a subprocess, checks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bench import journal as jn
+from bench import recording
+from bench.recorder import sha256_of
+from protocol.framing import FrameDecoder
+from protocol.messages import EventKind, Samples
+
+ROOT = Path(__file__).resolve().parents[2]
+CAMPAIGN = """\
+[campaign]
+material = "rigid"
+fin_id = "fin-rel"
+operator = "reliability"
+device = "{device}"
+[sampling]
+block_samples = 20
+[gait]
+cycles = {cycles}
+rest_s = 0.2
+settle_s = 0.2
+retries = {retries}
+max_sample_loss = {max_loss}
+[grid]
+frequency_hz = [2.0]
+stroke_amplitude_deg = {strokes}
+pitch_amplitude_deg = [15]
+stroke_pitch_offset_deg = [0]
+"""
+
+
+def write_campaign(path: Path, device: str, cycles: int = 10, strokes: tuple[float, ...] = (15, 25, 40),
+                   max_loss: float = 0.05, retries: int = 3) -> Path:
+    """A small rigid-fin campaign file (one gait per stroke amplitude) against `device`."""
+    path.write_text(CAMPAIGN.format(device=device, cycles=cycles, strokes=list(strokes), max_loss=max_loss,
+                                    retries=retries))
+    return path
+
+
+def finbench(*args: str, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    """Runs `python -m bench ARGS` and returns the finished process."""
+    return subprocess.run([sys.executable, "-m", "bench", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def samples_by_index(path: Path) -> dict[int, bytes]:
+    """Sample index -> the sample row's bytes, for one recording."""
+    rec = recording.read(path, with_raw=False)
+    return {int(i): row.tobytes() for i, row in zip(rec.sample_index, rec.samples, strict=True)}
+
+
+def check_recording(path: Path, max_loss: float) -> dict[str, int]:
+    """Checks one done gait's file: link counts agree with the sample gaps, the loss inside the gait is within the
+    threshold, and the decoded samples equal a fresh decode of the raw bytes the file holds. Returns /fin/link."""
+    rec = recording.read(path)
+    link = rec.messages["/fin/link"][-1]
+    idx = rec.sample_index.astype(np.int64)
+    assert len(idx) == link.samples_received
+    expected = int(idx[-1] - idx[0] + 1)
+    assert link.samples_expected == expected and link.samples_lost == expected - len(idx)
+    events = {e.kind: e.sample_index for e in rec.messages["/fin/events"]}
+    # an EVENT lost on the wire: the runner then judges the whole attempt's loss, and so does this check
+    lo = events.get(EventKind.GAIT_STARTED, int(idx[0]))
+    hi = events.get(EventKind.GAIT_DONE, int(idx[-1]))
+    inside = int(np.count_nonzero((idx >= lo) & (idx <= hi)))
+    assert (hi - lo + 1 - inside) / (hi - lo + 1) <= max_loss, path.name
+    decoder, fresh = FrameDecoder(), {}
+    for frame in decoder.feed(rec.raw["rx"]):
+        if isinstance(frame.message, Samples):
+            for k, row in enumerate(frame.message.samples):
+                fresh[frame.message.first_index + k] = row.tobytes()
+    mine = {int(i): row.tobytes() for i, row in zip(rec.sample_index, rec.samples, strict=True)}
+    # frames read before the gait's tap was set (queued while the previous command waited) are not in its raw bytes
+    common = mine.keys() & fresh.keys()
+    assert len(common) >= 0.9 * len(mine), f"{path.name}: raw bytes hold {len(common)} of {len(mine)} samples"
+    assert all(mine[i] == fresh[i] for i in common), f"{path.name}: recorded samples differ from the raw bytes"
+    return {k: int(getattr(link, k)) for k in ("crc", "framing", "length", "sequence_gap", "samples_lost",
+                                               "frames_lost")}
+
+
+def done_checksums(out: Path) -> dict[str, str]:
+    """gait_id -> sha256 of every gait the journal shows done (checked against the file on disk)."""
+    state = jn.read(out)
+    sums = {}
+    for e in state.gaits.values():
+        if e.state == "done":
+            assert sha256_of(out / e.file) == e.sha256, e.gait_id
+            sums[e.gait_id] = e.sha256
+    return sums
