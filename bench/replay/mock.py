@@ -10,6 +10,7 @@ the anchor by the lateness (the device answers when asked), so deadlines never d
 
 from __future__ import annotations
 
+import json
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -63,6 +64,7 @@ class Timing:
 
     deadline: list[float] = field(default_factory=list)
     sent: list[float] = field(default_factory=list)
+    rebased_s: float = 0.0  #: total schedule shift for late host commands
 
 
 class ReplayMock:
@@ -151,6 +153,11 @@ class ReplayMock:
 
     def _info(self) -> Info:
         meta = self.script.metadata
+        if "device_info" in meta:  # the INFO the device gave, where the recorder keeps it
+            try:
+                return Info.from_dict(json.loads(meta["device_info"]))
+            except (ValueError, TypeError):
+                pass
         major, _, minor = meta.get("protocol_version", f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}").partition(".")
         return Info(protocol_major=int(major), protocol_minor=int(minor or 0),
                     firmware_build_id=meta.get("firmware_build_id", "replay"),
@@ -212,6 +219,7 @@ class ReplayMock:
         chunk = self.script.chunks[self.next_chunk]
         if chunk.needs == self.matched and now > (due := self.deadline(chunk)):
             self.anchor += now - due
+            self.timing.rebased_s += now - due
 
     def poll(self, now: float) -> tuple[bytes | None, float | None]:
         """(the next chunk if one is due now, else None; when to ask again: None = only after host input)."""

@@ -4,8 +4,10 @@ The recording is made on the fly: one 600-cycle gait from fin-sim at speed=max (
 as a real board would have delivered it: one read per device frame at the frame's device time (the sim's log
 times are compressed). The real runner (bench.campaign_dir.start) then runs the same campaign against
 replay://FILE?speed=S; the link records each chunk's deadline and when read() handed it to the host.
-Error = handed - deadline; drift = (last handed - first handed) - (last log - first log) / speed, and the error's
-least-squares slope over the run. Prints its figures; asserts nothing about time.
+Error = handed - deadline; drift = the median error over the last tenth of the run minus that over the first tenth,
+and the error's least-squares slope times the run's length; `span` compares the handed span with the recorded span
+/ speed (it includes the first chunk's lateness and any shift for late host commands, `rebased`). Prints its
+figures; asserts nothing about time.
 
 Usage: python tests/benchmarks/bench_replay.py [--minutes 10] [--speeds 1,10] [--keep DIR]
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import os
 import subprocess
 import sys
 import tempfile
@@ -170,13 +173,13 @@ def replay(cfg: Path, rec: Path, speed: float, work: Path) -> dict[str, float]:
     err_ms = (sent - deadline) * 1e3
     logs = np.array([c.log_ns for c in mock.script.chunks[:len(sent)]], dtype=np.float64) * 1e-9
     span = (logs[-1] - logs[0]) / speed
-    drift_ms = ((sent[-1] - sent[0]) - span) * 1e3
+    span_err_ms = ((sent[-1] - sent[0]) - span) * 1e3
     slope = np.polyfit(sent - sent[0], err_ms, 1)[0] * span  # ms of error gained over the run
     tenth = max(1, len(err_ms) // 10)
+    first, last = float(np.median(err_ms[:tenth])), float(np.median(err_ms[-tenth:]))
     return {"chunks": len(err_ms), "wall_s": wall, "span_s": span, "median_ms": float(np.median(err_ms)),
-            "p99_ms": float(np.percentile(err_ms, 99)), "max_ms": float(err_ms.max()), "drift_ms": drift_ms,
-            "slope_ms": float(slope), "first_tenth_ms": float(np.median(err_ms[:tenth])),
-            "last_tenth_ms": float(np.median(err_ms[-tenth:]))}
+            "p99_ms": float(np.percentile(err_ms, 99)), "max_ms": float(err_ms.max()), "drift_ms": last - first,
+            "slope_ms": float(slope), "span_err_ms": span_err_ms, "rebased_ms": mock.timing.rebased_s * 1e3}
 
 
 def main() -> None:
@@ -195,12 +198,13 @@ def main() -> None:
     chunks = restamp(sim_rec, rec)
     print(f"recorded {args.minutes:g} min at 1 kHz from fin-sim in {time.monotonic() - t0:.0f} s; "
           f"{chunks} device->host chunks ({rec.stat().st_size / 1e6:.0f} MB)")
-    print("speed  chunks  span_s  wall_s  median_ms  p99_ms  max_ms  drift_ms  slope_ms  first/last tenth median_ms")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print("speed  chunks  span_s  wall_s  median_ms  p99_ms  max_ms  drift_ms  slope_ms  span_err_ms  rebased_ms")
     for speed in (float(s) for s in args.speeds.split(",")):
         r = replay(cfg, rec, speed, work)
         print(f"{speed:5g}  {r['chunks']:6d}  {r['span_s']:6.1f}  {r['wall_s']:6.1f}  {r['median_ms']:9.3f}  "
               f"{r['p99_ms']:6.3f}  {r['max_ms']:6.2f}  {r['drift_ms']:8.3f}  {r['slope_ms']:8.3f}  "
-              f"{r['first_tenth_ms']:.3f} / {r['last_tenth_ms']:.3f}")
+              f"{r['span_err_ms']:11.3f}  {r['rebased_ms']:10.3f}")
     if tmp is not None:
         tmp.cleanup()
 
