@@ -17,18 +17,21 @@ def _row(cells: list[str]) -> str:
 
 def format_table(fig: dict[str, Any]) -> str:
     """Markdown tables: one row per fault class, then kill trials, fuzzing, bad inputs and the soak."""
-    lines = [_row(["fault class", "rate (URL options)", "gaits run", "gaits retried", "attempts",
+    lines: list[str] = []
+    if fig.get("faults"):
+        lines += [_row(["fault class", "rate (URL options)", "gaits run", "gaits retried", "attempts",
                    "link errors counted", "samples missing in done gaits (counted)", "data lost in done gaits",
                    "outcome"]),
-             _row(["---"] * 9)]
+                  _row(["---"] * 9)]
     for f in fig.get("faults", []):
         lines.append(_row([f["fault"], f"`{f['options']}`", str(f["gaits"]), str(f["retried"]), str(f["attempts"]),
                            str(f["link_errors"]), str(f["missing"]), str(f["data_lost"]), f["outcome"]]))
     kill = fig.get("kill") or {}
     if kill:
-        lines += ["", _row(["kill -9 trials", "survived", "done gaits checked (sha256)", "re-run after kill"]),
-                  _row(["---"] * 4),
-                  _row([str(kill["trials"]), str(kill["survived"]), str(kill["done_checked"]), str(kill["rerun"])])]
+        lines += ["", _row(["kill -9 trials", "kills landed", "survived", "done gaits checked (sha256)",
+                                "re-run after kill"]), _row(["---"] * 5),
+                  _row([str(kill["trials"]), str(kill.get("kills", "")), str(kill["survived"]),
+                        str(kill["done_checked"]), str(kill["rerun"])])]
     if fig.get("fuzz"):
         lines += ["", _row(["fuzz target", "seconds", "executions", "crashes"]), _row(["---"] * 4)]
         for z in fig["fuzz"]:
