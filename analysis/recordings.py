@@ -185,7 +185,8 @@ def _decoded(messages: Iterable[tuple[Any, Any, Any]], col: _Collector) -> Itera
         yield topic, decoder(message.data), message.log_time
 
 
-def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validate: bool) -> dict[str, str]:
+def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validate: bool,
+                  attachments: bool) -> dict[str, str]:
     _check_magic(path)
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
@@ -193,7 +194,8 @@ def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validat
         if summary is None:
             raise RecordingError(f"{path}: recording has no summary section; re-record the gait")
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        col.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
+        if attachments or validate:
+            col.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
         for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
             col.add(topic, msg, log_time)
     if validate:
@@ -228,12 +230,13 @@ def _read_recover(path: Path, col: _Collector, topics: list[str] | None) -> dict
 
 
 def read_recording(path: str | Path, recover: bool = False, *, wire: bool = False, validate: bool = False,
-                   topics: Iterable[str] | None = None) -> Recording:
+                   attachments: bool = False, topics: Iterable[str] | None = None) -> Recording:
     """Read a recording; raise RecordingError (one line, naming file and fix) if it is unusable.
 
     topics: the channels to read (default: the extraction set, plus the raw byte channels with `wire`; every
     channel with `validate`). wire: keep every /raw/tx and /raw/rx chunk with its log time. validate: read every
-    message and refuse a file whose counts differ from its summary. recover: read a truncated file as far as its
+    message and refuse a file whose counts differ from its summary (and read the attachments). attachments: read
+    them (e.g. campaign.toml) without validating. recover: read a truncated file as far as its
     last complete chunk (for diagnosis only; no summary, so no validation).
     """
     path = Path(path)
@@ -247,7 +250,8 @@ def read_recording(path: str | Path, recover: bool = False, *, wire: bool = Fals
         chosen = list(TOPICS) + (list(WIRE_TOPICS) if wire else [])
     col.attachments = {}
     try:
-        meta = _read_recover(path, col, chosen) if recover else _read_seeking(path, col, chosen, validate)
+        meta = (_read_recover(path, col, chosen) if recover
+                else _read_seeking(path, col, chosen, validate, attachments))
     except RecordingError:
         raise
     except (McapError, EOFError, ValueError, OSError, KeyError) as exc:

@@ -190,7 +190,7 @@ def load(path: str | Path, source: str | None = None) -> Script:
     seen_blocks: set[int] = set()
     for gi, file in enumerate(recording_paths(path)):
         try:
-            rec = read_recording(file, wire=True, topics=SIDE_TOPICS)
+            rec = read_recording(file, wire=True, attachments=True, topics=SIDE_TOPICS)
         except RecordingError as exc:
             raise ScriptError(f"{exc} (cannot replay it)") from None
         if not rec.wire.get("rx"):
