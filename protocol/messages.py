@@ -11,7 +11,7 @@ import numpy as np
 
 PROTOCOL_NAME = "finbench"
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 2
+PROTOCOL_MINOR = 3
 MAX_PAYLOAD = 1024
 HEADER_SIZE = 4
 CRC_SIZE = 4
@@ -818,7 +818,7 @@ LIMITS: dict[tuple[str, str], tuple[float | None, float | None]] = {
     ('SET_GAIT', 'stroke_amplitude_deg'): (0.0, 60.0),
     ('SET_GAIT', 'pitch_amplitude_deg'): (0.0, 60.0),
     ('SET_GAIT', 'stroke_pitch_offset_deg'): (-90.0, 90.0),
-    ('SET_GAIT', 'cycles'): (1, 1000),
+    ('SET_GAIT', 'cycles'): (0, 1000),
     ('TARE', 'samples'): (1, 10000),
     ('CONFIGURE', 'sample_rate_hz'): (10, 2000),
     ('CONFIGURE', 'block_samples'): (1, 40),

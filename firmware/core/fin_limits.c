@@ -5,6 +5,9 @@
 
 static bool in_range(float x, float lo, float hi) { return x >= lo && x <= hi; } /* false for NaN */
 
+/* Integer limits through a function, so a generated minimum of 0 does not make a comparison always true. */
+static bool in_range_u(uint32_t x, uint32_t lo, uint32_t hi) { return x >= lo && x <= hi; }
+
 fin_status_t fin_limits_check_gait(const fin_msg_set_gait_t *g)
 {
     if (g == NULL) return FIN_ERR_ARG;
@@ -15,7 +18,7 @@ fin_status_t fin_limits_check_gait(const fin_msg_set_gait_t *g)
                        FIN_LIMIT_SET_GAIT_PITCH_AMPLITUDE_DEG_MAX) &&
               in_range(g->stroke_pitch_offset_deg, FIN_LIMIT_SET_GAIT_STROKE_PITCH_OFFSET_DEG_MIN,
                        FIN_LIMIT_SET_GAIT_STROKE_PITCH_OFFSET_DEG_MAX) &&
-              g->cycles >= FIN_LIMIT_SET_GAIT_CYCLES_MIN && g->cycles <= FIN_LIMIT_SET_GAIT_CYCLES_MAX &&
+              in_range_u(g->cycles, FIN_LIMIT_SET_GAIT_CYCLES_MIN, FIN_LIMIT_SET_GAIT_CYCLES_MAX) &&
               (g->direction == FIN_DIRECTION_FORWARD || g->direction == FIN_DIRECTION_BACKWARD);
     return ok ? FIN_OK : FIN_ERR_RANGE;
 }
@@ -23,20 +26,18 @@ fin_status_t fin_limits_check_gait(const fin_msg_set_gait_t *g)
 fin_status_t fin_limits_check_configure(const fin_msg_configure_t *c)
 {
     if (c == NULL) return FIN_ERR_ARG;
-    bool ok = c->sample_rate_hz >= FIN_LIMIT_CONFIGURE_SAMPLE_RATE_HZ_MIN &&
-              c->sample_rate_hz <= FIN_LIMIT_CONFIGURE_SAMPLE_RATE_HZ_MAX &&
-              c->block_samples >= FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MIN &&
-              c->block_samples <= FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MAX &&
-              c->watchdog_ms >= FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MIN &&
-              c->watchdog_ms <= FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MAX && (c->channels & ~0xFFu) == 0;
+    bool ok = in_range_u(c->sample_rate_hz, FIN_LIMIT_CONFIGURE_SAMPLE_RATE_HZ_MIN,
+                         FIN_LIMIT_CONFIGURE_SAMPLE_RATE_HZ_MAX) &&
+              in_range_u(c->block_samples, FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MIN, FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MAX) &&
+              in_range_u(c->watchdog_ms, FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MIN, FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MAX) &&
+              (c->channels & ~0xFFu) == 0;
     return ok ? FIN_OK : FIN_ERR_RANGE;
 }
 
 fin_status_t fin_limits_check_tare(const fin_msg_tare_t *t)
 {
     if (t == NULL) return FIN_ERR_ARG;
-    return (t->samples >= FIN_LIMIT_TARE_SAMPLES_MIN && t->samples <= FIN_LIMIT_TARE_SAMPLES_MAX) ? FIN_OK
-                                                                                                : FIN_ERR_RANGE;
+    return in_range_u(t->samples, FIN_LIMIT_TARE_SAMPLES_MIN, FIN_LIMIT_TARE_SAMPLES_MAX) ? FIN_OK : FIN_ERR_RANGE;
 }
 
 fin_status_t fin_limits_current_init(fin_overcurrent_t *oc, float limit_a, uint16_t hold_steps)

@@ -8,7 +8,7 @@
 #include "fin_status.h"
 
 #define FIN_PROTOCOL_MAJOR 1
-#define FIN_PROTOCOL_MINOR 2
+#define FIN_PROTOCOL_MINOR 3
 #define FIN_MAX_PAYLOAD 1024
 #define FIN_HEADER_SIZE 4
 #define FIN_CRC_SIZE 4
@@ -137,7 +137,7 @@ typedef struct {
     float stroke_amplitude_deg; /* deg */
     float pitch_amplitude_deg; /* deg */
     float stroke_pitch_offset_deg; /* deg, phase of pitch ahead of stroke, degrees of the cycle (22.5 = 1/16 cycle) */
-    uint16_t cycles;
+    uint16_t cycles; /* steady cycles; 0 = run until STOP (closed loop) */
     uint8_t direction; /* enum direction */
 } fin_msg_set_gait_t;
 #define FIN_MSG_SET_GAIT_SIZE 19u /* payload bytes */
@@ -320,7 +320,7 @@ typedef struct {
 #define FIN_LIMIT_SET_GAIT_PITCH_AMPLITUDE_DEG_MAX 60.0f
 #define FIN_LIMIT_SET_GAIT_STROKE_PITCH_OFFSET_DEG_MIN (-90.0f)
 #define FIN_LIMIT_SET_GAIT_STROKE_PITCH_OFFSET_DEG_MAX 90.0f
-#define FIN_LIMIT_SET_GAIT_CYCLES_MIN 1u
+#define FIN_LIMIT_SET_GAIT_CYCLES_MIN 0u
 #define FIN_LIMIT_SET_GAIT_CYCLES_MAX 1000u
 #define FIN_LIMIT_TARE_SAMPLES_MIN 1u
 #define FIN_LIMIT_TARE_SAMPLES_MAX 10000u
