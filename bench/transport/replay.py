@@ -120,6 +120,22 @@ class ReplayLink:
         self._closed = True
 
 
+def recorded_material(url: str) -> str | None:
+    """The fin material a replay:// URL's recording was made with (for the campaign check), None if unknown."""
+    from bench import journal as jn
+    from bench.replay.script import recording_paths
+
+    path, _, _ = parse_replay_url(url)
+    try:
+        if path.is_dir():
+            return str(jn.read(path).header.get("material")) or None
+        from analysis.recordings import read_recording
+
+        return read_recording(recording_paths(path)[0], topics=()).metadata.get("material")
+    except (ScriptError, jn.JournalError, ValueError, OSError):
+        return None
+
+
 def open_url(url: str) -> ReplayLink:
     """Load the recording a replay:// URL names and serve it in process."""
     path, speed, stall_s = parse_replay_url(url)

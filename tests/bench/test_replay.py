@@ -180,3 +180,11 @@ def test_pty_replay_serves_the_same_bytes_to_the_runner(tmp_path: Path) -> None:
         _, err = server.communicate(timeout=10)
     refusals = [line for line in err.splitlines() if line.startswith("refused: replay://")]
     assert len(refusals) == 1 and "f1.250_s40_p32_o-22.5_bwd" in refusals[0], err
+
+
+def test_recorded_material_for_the_campaign_check() -> None:
+    from bench.transport.replay import recorded_material
+
+    assert recorded_material(f"replay://{SAMPLES}/pdms-1-20/grid") == "pdms-1-20"
+    assert recorded_material(f"replay://{sorted(SAMPLES.glob('rigid/backward/*.mcap'))[0]}") == "rigid"
+    assert recorded_material("replay:///no/such/dir") is None
