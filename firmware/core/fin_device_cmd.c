@@ -80,6 +80,7 @@ static fin_status_t on_set_gait(fin_device_t *d, const fin_msg_t *cmd, uint8_t s
 static fin_status_t on_start(fin_device_t *d, const fin_msg_t *cmd, uint8_t seq)
 {
     uint8_t r = state_reason(d, S(ARMED));
+    if (r == 0 && !d->session) r = FIN_NACK_REASON_BAD_STATE; /* no HELLO: no watchdog would guard the motion */
     if (r == 0 && d->tare.active) r = FIN_NACK_REASON_BUSY;
     if (r == 0 && fin_gait_start(&d->gait, &d->gait_params, d->now_us) != FIN_OK) r = FIN_NACK_REASON_OUT_OF_RANGE;
     if (r) return nack(d, cmd->type, seq, r);
