@@ -64,7 +64,12 @@ FUZZ_REQUIRED ?= 0
 FUZZ_BUILD := $(BUILD)/fuzz
 FUZZ_FLAGS := $(CSTD) $(WARN) -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all $(CORE_INC)
 FUZZ_LIB_SRC := core/fin_frame.c core/generated/fin_messages.c
-FUZZ_TARGETS := fuzz_frame_decoder fuzz_msg_decode
+FUZZ_TARGETS := fuzz_frame_decoder fuzz_msg_decode fuzz_device_cmd
+# The command handler's harness links the whole core (fin_device fed arbitrary frames through a fake port).
+$(FUZZ_BUILD)/fuzz_device_cmd: tests/fuzz/fuzz_device_cmd.c $(CORE_SRC)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(filter %.c,$^) -lm -o $@
+
 
 $(FUZZ_BUILD)/vectors_to_corpus: tests/fuzz/vectors_to_corpus.c
 	@mkdir -p $(dir $@)
@@ -92,7 +97,7 @@ fuzz-run: $(addprefix $(FUZZ_BUILD)/,$(FUZZ_TARGETS)) $(FUZZ_BUILD)/vectors_to_c
 	rm -rf $(FUZZ_BUILD)/seed && mkdir -p $(FUZZ_BUILD)/seed/frame $(FUZZ_BUILD)/seed/msg
 	$(FUZZ_BUILD)/vectors_to_corpus $(FIN_VECTORS_DIR) $(FUZZ_BUILD)/seed/frame $(FUZZ_BUILD)/seed/msg
 	@for h in $(FUZZ_TARGETS); do \
-	    kind=$${h#fuzz_}; kind=$${kind%%_*}; \
+	    kind=$${h#fuzz_}; kind=$${kind%%_*}; [ "$$kind" = device ] && kind=frame; \
 	    mkdir -p $(FUZZ_BUILD)/corpus/$$h; \
 	    echo "== $$h for $(FUZZ_SECONDS) s (log: $(FUZZ_BUILD)/$$h.log)"; \
 	    ( cd $(FUZZ_BUILD) && ./$$h -max_total_time=$(FUZZ_SECONDS) -max_len=4200 -print_final_stats=1 \
