@@ -98,8 +98,8 @@ class TorchForward:
 
     def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Thrust (N) and power (W) of each gait (N, 5)."""
-        out = np.asarray(self.loaded.predict(np.atleast_2d(gaits)), float)  # type: ignore[attr-defined]
-        return out[:, 0], out[:, 1]
+        out = self.loaded.predict(np.atleast_2d(gaits))  # type: ignore[attr-defined]
+        return out[:, 0].astype(float), out[:, 1].astype(float)
 
     def size_bytes(self) -> int:
         """Bytes of parameters and buffers of the wrapped torch module."""

@@ -9,9 +9,10 @@ import numpy as np
 from analysis.fom import efficiency_loss, tip_speed
 from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo, pattern_search
 from analysis.inverse.forward import ForwardModel
+from analysis.inverse.gps import Table, gps
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
 from analysis.inverse.problem import Evaluator, Problems
-from analysis.inverse.space import BACKWARD, FORWARD, coarse_table, make_gaits, project
+from analysis.inverse.space import make_gaits, project
 
 ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
 
@@ -20,12 +21,16 @@ ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
 class SearchConfig:
     """Algorithm parameters (docs/inverse.md explains each). Mesh sizes are in step-size units (L_K units)."""
 
-    mesh_init: float = 0.5
-    mesh_min: float = 1e-2
+    mesh_init: float = 0.5  # Hooke-Jeeves
+    mesh_min: float = 1e-2  # Hooke-Jeeves
     mesh_max: float = 4.0
-    max_polls: int = 60
-    table_axes: tuple[int, int, int, int] = (6, 8, 8, 4)
-    table_starts: int = 2
+    max_polls: int = 8
+    table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)
+    table_starts: int = 1
+    gps_mesh_init: float = 0.25
+    gps_mesh_min: float = 0.05
+    gps_prune: float = 0.05
+    gps_prune_after: int = 1
     hj_iterations: int = 40
     mc_global: int = 96
     mc_local: int = 24
@@ -92,14 +97,7 @@ class Selector:
         self.model, self.algorithm, self.steps = model, algorithm, steps
         self.config = config or SearchConfig()
         self.objective = objective
-        self.table = self._build_table() if algorithm == "gps" else None
-
-    def _build_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Coarse table gaits (2M, 5) for both directions and their predicted thrust and power."""
-        kin = coarse_table(self.config.table_axes)
-        gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
-        thrust, power = self.model.predict(gaits)
-        return gaits, np.asarray(thrust, float), np.asarray(power, float)
+        self.table = Table.build(model, self.config.table_axes, steps) if algorithm == "gps" else None
 
     def select(self, current: np.ndarray, target_n: float, weights: Weights, seed: int = 0) -> SearchResult:
         """The next gait for one decision (seed feeds Monte Carlo only)."""
@@ -116,10 +114,24 @@ class Selector:
         cur = np.atleast_2d(np.asarray(current, float)).copy()
         cur[:, :4] = project(cur[:, :4])
         problems = Problems(cur, np.asarray(target_n, float), np.atleast_2d(weights), self.steps, self.objective)
+        if self.algorithm == "gps":
+            return self._gps(problems)
         ev = Evaluator(self.model, problems)
         inc = self._starts(ev, problems)
         self._run(ev, inc, np.random.default_rng(seed))
         return _finish(problems, inc, ev)
+
+    def _gps(self, problems: Problems) -> BatchResult:
+        """GPS through the latency-oriented implementation (analysis.inverse.gps)."""
+        c = self.config
+        out = gps(self.model, self.table, problems.current, problems.target,  # type: ignore[arg-type]
+                  np.asarray(problems.weights, float), self.steps, self.objective, c.table_starts, c.gps_mesh_init,
+                  c.gps_mesh_min, c.mesh_max, c.max_polls, c.gps_prune, c.gps_prune_after)
+        gait = make_gaits(out.kin, out.direction)
+        l_eta = efficiency_loss(problems.target, out.thrust, out.power, tip_speed(gait[:, 1], gait[:, 0]))
+        return BatchResult(gait, out.thrust, out.power, thrust_loss(problems.target, out.thrust),
+                           kinematic_loss(problems.current, gait, problems.steps), out.power.copy(), out.loss, l_eta,
+                           out.evaluations, out.model_calls)
 
     def _starts(self, ev: Evaluator, problems: Problems) -> Incumbents:
         """K starting points per decision: the current gait, its twin in the other direction, best table points."""
@@ -130,7 +142,7 @@ class Selector:
         shape = (bsz, 2)
         inc = Incumbents(kin, direction, scored.loss.reshape(shape), scored.thrust.reshape(shape),
                          scored.power.reshape(shape))
-        return self._add_table_starts(ev, inc, problems) if self.table is not None else inc
+        return inc
 
     def _add_table_starts(self, ev: Evaluator, inc: Incumbents, problems: Problems) -> Incumbents:
         """Append the `table_starts` best table points of each direction (scored without a model call)."""

@@ -55,6 +55,10 @@ class ForwardModel:
         x = np.asarray(gaits, dtype=np.float32)
         single = x.ndim == 1
         t = torch.from_numpy(np.ascontiguousarray(x.reshape(1, -1) if single else x))
+        if self.fast is not None and len(t) <= CHUNK:
+            # no autograd context needed: the fast path's tensors and the input do not require grad
+            out = self.fast(t).numpy()
+            return out[0] if single else out
         fwd = self.fast if self.fast is not None else self.net
         with torch.inference_mode():
             if len(t) <= CHUNK:

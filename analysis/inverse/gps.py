@@ -1,0 +1,220 @@
+"""Generalized pattern search (Torczon 1997), written for latency: the table search step and the complete polls of
+every start of every decision, one forward-model batch per poll, few numpy operations per poll.
+
+Same method as `algorithms.pattern_search` driven through `problem.Evaluator` (which Hooke-Jeeves and Monte Carlo
+still use), with three changes that cut the model calls and evaluations per decision (docs/inverse.md, "Latency"):
+the search step ranks a finer precomputed table and keeps its best point per direction; the current gait and its
+twin are scored in the first poll's batch (no separate call); the poll stops at a coarser mesh (0.05 step units,
+half a degree of stroke) or after `max_polls` polls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.inverse.forward import ForwardModel
+from analysis.inverse.losses import StepSizes
+from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
+
+#: complete poll set +-e_i (2n = 8 directions), rows
+_DIRS = np.concatenate([np.eye(4), -np.eye(4)])
+
+
+@dataclass(frozen=True)
+class Table:
+    """The search step's table: gaits (M, 5) (forward half first), predicted thrust and power (M,), and for the
+    ranking, in float32: rows [z (4), |z|^2, 1] (6, M) of the signed scaled kinematics z, thrust and power."""
+
+    gaits: np.ndarray
+    thrust: np.ndarray
+    power: np.ndarray
+    rank_rows: np.ndarray
+    thrust32: np.ndarray
+    power32: np.ndarray
+
+    @classmethod
+    def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes) -> Table:
+        """Predict the table once (one batch)."""
+        kin = coarse_table(axes)
+        gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
+        thrust, power = (np.asarray(a, float) for a in model.predict(gaits))
+        z = _signed_scaled(gaits, steps)
+        rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32)
+        return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32))
+
+    def rank(self, z0: np.ndarray, target: np.ndarray, weights: np.ndarray, current_dir: np.ndarray,
+             steps: StepSizes, objective: str, per_direction: int) -> np.ndarray:
+        """Indices (B, 2 per_direction) of the lowest-loss table gaits of each direction for each decision.
+
+        float32 and |z - z0|^2 = |z|^2 - 2 z.z0 + |z0|^2 as one small matmul: ~10 passes over the table.
+        Only the choice of starts depends on this; their losses are recomputed in float64.
+        """
+        v = np.empty((len(z0), 6), np.float32)
+        v[:, :4] = -2.0 * z0
+        v[:, 4] = 1.0
+        v[:, 5] = np.einsum("ij,ij->i", z0, z0)
+        d = v @ self.rank_rows
+        np.maximum(d, 0.0, out=d)
+        if steps.direction_switch:
+            d += ((steps.direction_switch * (self.gaits[:, 4][None] != current_dir[:, None])) ** 2).astype(np.float32)
+        np.sqrt(d, out=d)
+        w = weights.astype(np.float32)
+        d *= w[:, 1:2]
+        t = np.asarray(target, np.float32)[:, None] - self.thrust32[None]
+        np.abs(t, out=t)
+        if objective == "eta":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(self.power32 > 0, t / self.power32, np.inf).astype(np.float32)
+        t *= w[:, 0:1]
+        d += t
+        d += w[:, 2:3] * self.power32[None]
+        if objective == "eta":
+            d[~np.isfinite(d)] = np.inf
+        half = d.shape[1] // 2
+        if per_direction == 1:
+            return np.column_stack([np.argmin(d[:, :half], axis=1), half + np.argmin(d[:, half:], axis=1)])
+        k = per_direction
+        return np.concatenate([np.argpartition(d[:, :half], k - 1, axis=1)[:, :k],
+                               half + np.argpartition(d[:, half:], k - 1, axis=1)[:, :k]], axis=1)
+
+
+def _signed_scaled(gaits: np.ndarray, steps: StepSizes) -> np.ndarray:
+    """Kinematics in step units with the pitch signed by direction (losses.signed_kinematics / s_i)."""
+    z = gaits[:, :4] / steps.as_array()
+    z[:, 2] *= 1.0 - 2.0 * gaits[:, 4]
+    return z
+
+
+@dataclass
+class GpsOutcome:
+    """Best point per decision: kinematics (B, 4), direction, loss, thrust, power (B,); model cost."""
+
+    kin: np.ndarray
+    direction: np.ndarray
+    loss: np.ndarray
+    thrust: np.ndarray
+    power: np.ndarray
+    evaluations: int
+    model_calls: int
+
+
+def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray, weights: np.ndarray,
+        steps: StepSizes, objective: str, table_starts: int, mesh_init: float, mesh_min: float, mesh_max: float,
+        max_polls: int, prune: float = np.inf, prune_after: int = 2) -> GpsOutcome:
+    """GPS for B decisions (current (B, 5) already feasible, target (B,), weights (B, 3))."""
+    bsz = len(target)
+    scale = steps.as_array()
+    inv = 1.0 / scale
+    z0 = _signed_scaled(current, steps)
+
+    # search step: rank the table (no model call), keep the best `table_starts` points of each direction
+    picks = table.rank(z0, target, weights, current[:, 4], steps, objective, table_starts)
+    k = 2 + picks.shape[1]
+
+    # points, flat over (decision, start): the current gait, its twin, the table picks
+    kin = np.empty((bsz, k, 4))
+    kin[:, :2] = current[:, None, :4]
+    kin[:, 2:] = table.gaits[picks, :4]
+    direction = np.empty((bsz, k))
+    direction[:, 0] = current[:, 4]
+    direction[:, 1] = 1.0 - current[:, 4]
+    direction[:, 2:] = table.gaits[picks, 4]
+    thrust = np.zeros((bsz, k))
+    power = np.zeros((bsz, k))
+    thrust[:, 2:] = table.thrust[picks]
+    power[:, 2:] = table.power[picks]
+    # per point constants, one gather per poll: signed inverse steps (4), owner's z0 (4), target, weights (3),
+    # the direction-switch term of L_K (squared)
+    const = np.empty((bsz, k, 13))
+    const[..., 0:4] = inv
+    const[..., 2] *= np.where(direction == BACKWARD, -1.0, 1.0)
+    const[..., 4:8] = z0[:, None]
+    const[..., 8] = target[:, None]
+    const[..., 9:12] = weights[:, None]
+    const[..., 12] = (steps.direction_switch * (direction != current[:, 4:5])) ** 2
+    # the table picks' exact (float64) losses; the current gaits and twins are scored in the first poll's batch
+    loss = np.full((bsz, k), np.inf)
+    c = const[:, 2:]
+    pz = kin[:, 2:] * c[..., 0:4] - c[..., 4:8]
+    loss[:, 2:] = _loss(objective, c[..., 9], c[..., 10], c[..., 11], c[..., 8], thrust[:, 2:], power[:, 2:],
+                        np.sqrt(np.einsum("ijk,ijk->ij", pz, pz) + c[..., 12]))
+    kin, direction, loss, thrust, power = (a.reshape(bsz * k, *a.shape[2:]) for a in
+                                           (kin, direction, loss, thrust, power))
+    const = const.reshape(bsz * k, 13)
+    mesh = np.full(bsz * k, float(mesh_init))
+    unscored = np.flatnonzero(np.arange(bsz * k) % k < 2)
+    step_dirs = _DIRS * scale
+    evaluations = calls = 0
+    s_lim = 97.0 - EDGE_MARGIN_DEG
+    p_lim = 75.0 - EDGE_MARGIN_DEG
+    active = np.arange(bsz * k)
+    for it in range(max_polls):
+        if it >= prune_after and np.isfinite(prune) and len(active):
+            dec_best = loss.reshape(bsz, k).min(axis=1)
+            active = active[loss[active] <= (1.0 + prune) * dec_best[active // k] + 1e-9]
+        if len(active) == 0:
+            break
+        cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, 8, 4)
+        np.clip(cand, LOWER, UPPER, out=cand)
+        f = cand[..., 0]
+        np.minimum(cand[..., 1], s_lim - 30.0 * f, out=cand[..., 1])
+        np.minimum(cand[..., 2], p_lim - 26.0 * f, out=cand[..., 2])
+        n_a = len(active)
+        n_u = len(unscored)
+        gaits = np.empty((n_u + 8 * n_a, 5))
+        gaits[n_u:, :4] = cand.reshape(-1, 4)
+        gaits[n_u:, 4] = np.repeat(direction[active], 8)
+        if n_u:
+            gaits[:n_u, :4] = kin[unscored]
+            gaits[:n_u, 4] = direction[unscored]
+        t_all, p_all = model.predict(gaits)
+        t_all, p_all = np.asarray(t_all, float), np.asarray(p_all, float)
+        calls += 1
+        evaluations += len(gaits)
+        if n_u:
+            cu = const[unscored]
+            zu = kin[unscored] * cu[:, 0:4] - cu[:, 4:8]
+            loss[unscored] = _loss(objective, cu[:, 9], cu[:, 10], cu[:, 11], cu[:, 8], t_all[:n_u], p_all[:n_u],
+                                   np.sqrt(np.einsum("ij,ij->i", zu, zu) + cu[:, 12]))
+            thrust[unscored], power[unscored] = t_all[:n_u], p_all[:n_u]
+            unscored = unscored[:0]
+        c = const[active][:, None, :]
+        zc = cand * c[..., 0:4]
+        zc -= c[..., 4:8]
+        lk = np.sqrt(np.einsum("ijk,ijk->ij", zc, zc) + c[..., 12])
+        t_c = t_all[n_u:].reshape(n_a, 8)
+        p_c = p_all[n_u:].reshape(n_a, 8)
+        lc = _loss(objective, c[..., 9], c[..., 10], c[..., 11], c[..., 8], t_c, p_c, lk)
+        best = np.argmin(lc, axis=1)
+        r = np.arange(n_a)
+        bl = lc[r, best]
+        better = bl < loss[active]
+        win = active[better]
+        wb = best[better]
+        kin[win] = cand[better, wb]
+        loss[win] = bl[better]
+        thrust[win] = t_c[better, wb]
+        power[win] = p_c[better, wb]
+        ma = mesh[active]
+        mesh[active] = np.where(better, np.minimum(2.0 * ma, mesh_max), 0.5 * ma)
+        active = active[mesh[active] >= mesh_min]
+
+    loss2 = loss.reshape(bsz, k)
+    best = np.argmin(loss2, axis=1)
+    flat = np.arange(bsz) * k + best
+    return GpsOutcome(kin[flat], direction[flat], loss[flat], thrust[flat], power[flat], evaluations, calls)
+
+
+def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: ignore[no-untyped-def]
+    """Eq. loss1 (objective 'thrust') or with L_eta in place of L_T ('eta'); non-finite losses are +inf."""
+    if objective == "eta":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            l_t = np.where(power > 0, np.abs(target - thrust) / power, np.inf)
+        out = w_t * l_t + w_k * l_k + w_p * power
+        return np.where(np.isfinite(out), out, np.inf)
+    out = w_t * np.abs(target - thrust)
+    out += w_k * l_k
+    out += w_p * power
+    return out
