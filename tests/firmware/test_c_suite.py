@@ -31,11 +31,11 @@ def test_make_test_passes() -> None:
 
 
 def test_make_fuzz_bounded_run() -> None:
-    """`make -C firmware fuzz FUZZ_SECONDS=10` runs both libFuzzer harnesses without a finding."""
+    """`make -C firmware fuzz FUZZ_SECONDS=10` runs the three libFuzzer harnesses (frame decoder, message decoder, command handler) without a finding."""
     if shutil.which("clang-14") is None:
         pytest.fail("clang-14 is not installed: install clang-14 libclang-rt-14-dev (CI installs them)")
     out = _make("fuzz", "FUZZ_SECONDS=10", "FUZZ_REQUIRED=1", timeout=600)
     log = out.stdout + out.stderr
     assert out.returncode == 0, log[-6000:]
     runs = [int(n) for n in re.findall(r"stat::number_of_executed_units: (\d+)", log)]
-    assert len(runs) == 2 and all(n > 1000 for n in runs), log[-3000:]
+    assert len(runs) == 3 and all(n > 1000 for n in runs), log[-3000:]
