@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("analysis.cli_models:evaluate", "Tabulate forward-model errors (test split, holdout) and runtime."),
     "interpolate": ("analysis.cli_models:interpolate", "Predict the paper's dense gait grid to Parquet."),
     "report": ("analysis.cli_report:report", "Build the analyst's HTML report from a dataset (and models)."),
+    "fault-proxy": ("bench.cli_fault_proxy:fault_proxy", "Forward bytes between two ports with seeded faults."),
 }
 
 
