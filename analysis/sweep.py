@@ -137,9 +137,13 @@ def run_chunk(spec: SweepSpec, chunk: Chunk) -> dict[str, Any]:
 
 
 def _one_thread() -> None:
-    """Pin torch (if loaded) to one thread: workers are the parallelism."""
+    """Pin torch (if loaded) and numpy's BLAS to one thread: workers are the parallelism."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import sys
+
+    from analysis.inverse.threads import single_thread_blas
+
+    single_thread_blas()
 
     torch = sys.modules.get("torch")
     if torch is not None:

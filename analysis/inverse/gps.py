@@ -55,21 +55,27 @@ class Table:
         v[:, :4] = -2.0 * z0
         v[:, 4] = 1.0
         v[:, 5] = np.einsum("ij,ij->i", z0, z0)
-        d = v @ self.rank_rows
+        d = v @ self.rank_rows  # |z - z0|^2
         np.maximum(d, 0.0, out=d)
         if steps.direction_switch:
             d += ((steps.direction_switch * (self.gaits[:, 4][None] != current_dir[:, None])) ** 2).astype(np.float32)
         np.sqrt(d, out=d)
         w = weights.astype(np.float32)
         d *= w[:, 1:2]
-        t = np.asarray(target, np.float32)[:, None] - self.thrust32[None]
-        np.abs(t, out=t)
+        # w_T L_T + w_P L_P: when every decision has the same target (the sweep's lockstep batches) L_T is one row
+        # and both terms are one (B, 2) x (2, M) product
+        shared = bool(np.all(target == target[0]))
+        tgt = np.asarray(target[:1] if shared else target, np.float32)[:, None]
+        l_t = np.abs(tgt - self.thrust32[None])
         if objective == "eta":
             with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(self.power32 > 0, t / self.power32, np.inf).astype(np.float32)
-        t *= w[:, 0:1]
-        d += t
-        d += w[:, 2:3] * self.power32[None]
+                l_t = np.where(self.power32 > 0, l_t / self.power32, np.inf).astype(np.float32)
+        if shared and objective != "eta":
+            d += w[:, [0, 2]] @ np.vstack([l_t, self.power32[None]])
+        else:
+            l_t *= w[:, 0:1]
+            d += l_t
+            d += w[:, 2:3] * self.power32[None]
         if objective == "eta":
             d[~np.isfinite(d)] = np.inf
         half = d.shape[1] // 2
@@ -102,7 +108,8 @@ class GpsOutcome:
 
 def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray, weights: np.ndarray,
         steps: StepSizes, objective: str, table_starts: int, mesh_init: float, mesh_min: float, mesh_max: float,
-        max_polls: int, prune: float = np.inf, prune_after: int = 2) -> GpsOutcome:
+        max_polls: int, prune: float = np.inf, prune_after: int = 2, levels: int = 1,
+        poll_current_first: bool = True) -> GpsOutcome:
     """GPS for B decisions (current (B, 5) already feasible, target (B,), weights (B, 3))."""
     bsz = len(target)
     scale = steps.as_array()
@@ -145,27 +152,33 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     const = const.reshape(bsz * k, 13)
     mesh = np.full(bsz * k, float(mesh_init))
     unscored = np.flatnonzero(np.arange(bsz * k) % k < 2)
-    step_dirs = _DIRS * scale
+    # `levels` mesh sizes polled together (mesh, mesh/2, ...): one batch does the work of that many failed polls
+    factor = 0.5 ** np.arange(levels)
+    step_dirs = (factor[:, None, None] * (_DIRS * scale)[None]).reshape(-1, 4)
+    level_of = np.repeat(factor, len(_DIRS))
+    nd = len(step_dirs)
     evaluations = calls = 0
     s_lim = 97.0 - EDGE_MARGIN_DEG
     p_lim = 75.0 - EDGE_MARGIN_DEG
-    active = np.arange(bsz * k)
+    # the first batch scores the current gaits and twins and polls the table starts; the pruning then decides
+    # which points (current gaits included) poll on
+    active = np.setdiff1d(np.arange(bsz * k), unscored) if poll_current_first is False else np.arange(bsz * k)
     for it in range(max_polls):
         if it >= prune_after and np.isfinite(prune) and len(active):
             dec_best = loss.reshape(bsz, k).min(axis=1)
             active = active[loss[active] <= (1.0 + prune) * dec_best[active // k] + 1e-9]
         if len(active) == 0:
             break
-        cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, 8, 4)
+        cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, nd, 4)
         np.clip(cand, LOWER, UPPER, out=cand)
         f = cand[..., 0]
         np.minimum(cand[..., 1], s_lim - 30.0 * f, out=cand[..., 1])
         np.minimum(cand[..., 2], p_lim - 26.0 * f, out=cand[..., 2])
         n_a = len(active)
         n_u = len(unscored)
-        gaits = np.empty((n_u + 8 * n_a, 5))
+        gaits = np.empty((n_u + nd * n_a, 5))
         gaits[n_u:, :4] = cand.reshape(-1, 4)
-        gaits[n_u:, 4] = np.repeat(direction[active], 8)
+        gaits[n_u:, 4] = np.repeat(direction[active], nd)
         if n_u:
             gaits[:n_u, :4] = kin[unscored]
             gaits[:n_u, 4] = direction[unscored]
@@ -184,8 +197,8 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         zc = cand * c[..., 0:4]
         zc -= c[..., 4:8]
         lk = np.sqrt(np.einsum("ijk,ijk->ij", zc, zc) + c[..., 12])
-        t_c = t_all[n_u:].reshape(n_a, 8)
-        p_c = p_all[n_u:].reshape(n_a, 8)
+        t_c = t_all[n_u:].reshape(n_a, nd)
+        p_c = p_all[n_u:].reshape(n_a, nd)
         lc = _loss(objective, c[..., 9], c[..., 10], c[..., 11], c[..., 8], t_c, p_c, lk)
         best = np.argmin(lc, axis=1)
         r = np.arange(n_a)
@@ -198,7 +211,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         thrust[win] = t_c[better, wb]
         power[win] = p_c[better, wb]
         ma = mesh[active]
-        mesh[active] = np.where(better, np.minimum(2.0 * ma, mesh_max), 0.5 * ma)
+        mesh[active] = np.where(better, np.minimum(2.0 * ma * level_of[best], mesh_max), ma * (0.5 ** levels))
         active = active[mesh[active] >= mesh_min]
 
     loss2 = loss.reshape(bsz, k)

@@ -24,13 +24,15 @@ class SearchConfig:
     mesh_init: float = 0.5  # Hooke-Jeeves
     mesh_min: float = 1e-2  # Hooke-Jeeves
     mesh_max: float = 4.0
-    max_polls: int = 8
+    max_polls: int = 4
     table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)
     table_starts: int = 1
     gps_mesh_init: float = 0.25
     gps_mesh_min: float = 0.05
     gps_prune: float = 0.05
     gps_prune_after: int = 1
+    gps_levels: int = 3
+    gps_poll_current_first: bool = False
     hj_iterations: int = 40
     mc_global: int = 96
     mc_local: int = 24
@@ -126,7 +128,8 @@ class Selector:
         c = self.config
         out = gps(self.model, self.table, problems.current, problems.target,  # type: ignore[arg-type]
                   np.asarray(problems.weights, float), self.steps, self.objective, c.table_starts, c.gps_mesh_init,
-                  c.gps_mesh_min, c.mesh_max, c.max_polls, c.gps_prune, c.gps_prune_after)
+                  c.gps_mesh_min, c.mesh_max, c.max_polls, c.gps_prune, c.gps_prune_after, c.gps_levels,
+                  c.gps_poll_current_first)
         gait = make_gaits(out.kin, out.direction)
         l_eta = efficiency_loss(problems.target, out.thrust, out.power, tip_speed(gait[:, 1], gait[:, 0]))
         return BatchResult(gait, out.thrust, out.power, thrust_loss(problems.target, out.thrust),
