@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.fom import efficiency_loss, tip_speed
-from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo, pattern_search
+from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import Table, gps
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
@@ -21,18 +21,18 @@ ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
 class SearchConfig:
     """Algorithm parameters (docs/inverse.md explains each). Mesh sizes are in step-size units (L_K units)."""
 
-    mesh_init: float = 0.5  # Hooke-Jeeves
-    mesh_min: float = 1e-2  # Hooke-Jeeves
-    mesh_max: float = 4.0
-    max_polls: int = 4
-    table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)
-    table_starts: int = 1
-    gps_mesh_init: float = 0.25
-    gps_mesh_min: float = 0.05
-    gps_prune: float = 0.05
+    mesh_init: float = 0.5  # Hooke-Jeeves: initial mesh
+    mesh_min: float = 1e-2  # Hooke-Jeeves: stop below this mesh
+    mesh_max: float = 4.0  # GPS and HJ: largest mesh after expansions
+    max_polls: int = 4  # GPS: at most this many polls (model calls) per decision
+    table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)  # GPS search-step table: f, stroke, pitch, offset
+    table_starts: int = 1  # GPS: best table points per direction taken as starts
+    gps_mesh_init: float = 0.25  # GPS: initial mesh (about half the table's spacing)
+    gps_mesh_min: float = 0.05  # GPS: stop below this mesh (0.5 deg of stroke, 0.0125 Hz)
+    gps_prune: float = 0.05  # GPS: after `gps_prune_after` polls, stop points > 5 % worse than their decision's best
     gps_prune_after: int = 1
-    gps_levels: int = 3
-    gps_poll_current_first: bool = False
+    gps_levels: int = 3  # GPS: mesh sizes m, m/2, m/4 polled in the same batch (24 candidates per point)
+    gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
     hj_iterations: int = 40
     mc_global: int = 96
     mc_local: int = 24
@@ -98,6 +98,10 @@ class Selector:
             raise ValueError(f"objective must be 'thrust' or 'eta', got {objective!r}")
         self.model, self.algorithm, self.steps = model, algorithm, steps
         self.config = config or SearchConfig()
+        c = self.config
+        if algorithm == "gps" and (c.max_polls < 1 or c.gps_levels < 1 or c.table_starts < 1):
+            raise ValueError(f"gps needs max_polls, gps_levels and table_starts >= 1 (the first poll scores the "
+                             f"current gait), got {c.max_polls}, {c.gps_levels}, {c.table_starts}")
         self.objective = objective
         self.table = Table.build(model, self.config.table_axes, steps) if algorithm == "gps" else None
 
@@ -147,31 +151,10 @@ class Selector:
                          scored.power.reshape(shape))
         return inc
 
-    def _add_table_starts(self, ev: Evaluator, inc: Incumbents, problems: Problems) -> Incumbents:
-        """Append the `table_starts` best table points of each direction (scored without a model call)."""
-        gaits, thrust, power = self.table  # type: ignore[misc]
-        bsz, m = problems.size, len(gaits)
-        owner = np.repeat(np.arange(bsz), m)
-        tiled = np.tile(gaits, (bsz, 1))
-        loss = ev.score(owner, tiled, np.tile(thrust, bsz), np.tile(power, bsz)).reshape(bsz, m)
-        half, k = m // 2, self.config.table_starts
-        picks = np.concatenate([np.argsort(loss[:, :half], axis=1)[:, :k],
-                                half + np.argsort(loss[:, half:], axis=1)[:, :k]], axis=1)
-        rows = np.arange(bsz)[:, None]
-        return Incumbents(
-            np.concatenate([inc.kin, gaits[picks, :4]], axis=1),
-            np.concatenate([inc.direction, gaits[picks, 4]], axis=1),
-            np.concatenate([inc.loss, loss[rows, picks]], axis=1),
-            np.concatenate([inc.thrust, thrust[picks]], axis=1),
-            np.concatenate([inc.power, power[picks]], axis=1),
-        )
-
     def _run(self, ev: Evaluator, inc: Incumbents, rng: np.random.Generator) -> None:
         """Run the chosen algorithm from the starting points."""
         c, scale = self.config, self.steps.as_array()
-        if self.algorithm == "gps":
-            pattern_search(ev, inc, scale, np.full(inc.loss.shape, c.mesh_init), c.mesh_min, c.mesh_max, c.max_polls)
-        elif self.algorithm == "hooke-jeeves":
+        if self.algorithm == "hooke-jeeves":
             hooke_jeeves(ev, inc, scale, c.mesh_init, c.mesh_min, c.hj_iterations)
         else:
             monte_carlo(ev, inc, scale, rng, c.mc_global, c.mc_local, c.mc_rounds, c.mc_radius, c.mc_shrink)

@@ -98,3 +98,39 @@ def test_eta_objective_trades_thrust_error_against_power():
     sel = Selector(AnalyticModel("rigid"), "gps", objective="eta")
     res = sel.select(CURRENT, 0.5, Weights(1.0, 0.0, 0.0))
     assert abs(res.thrust_n - 0.5) < 2e-3
+
+
+def test_lockstep_batches_with_one_target_agree_with_single_decisions(analytic):
+    # the sweep's batches share the request: the table ranking then computes L_T once (a different code path)
+    sel = Selector(analytic, "gps")
+    cases = random_cases(5, 8)
+    target = np.full(8, 0.45)
+    batch = sel.select_batch(cases.current, target, cases.weights)
+    single = [sel.select(cases.current[i], 0.45, Weights(*cases.weights[i])).loss for i in range(8)]
+    assert batch.loss == pytest.approx(single, rel=1e-6)
+
+
+def test_gps_uses_few_model_calls_and_evaluations(analytic):
+    counting = CountingModel(analytic)
+    sel = Selector(counting, "gps")
+    cases = random_cases(8, 30)
+    counting.calls = counting.gaits = 0
+    for i in range(30):
+        sel.select(cases.current[i], cases.target[i], Weights(*cases.weights[i]))
+    assert counting.calls <= 30 * sel.config.max_polls
+    assert counting.gaits / 30 < 200  # the latency budget (docs/inverse.md): ~90 gaits, ~2.4 calls per decision
+
+
+def test_gps_refuses_a_search_without_polls(analytic):
+    from analysis.inverse import SearchConfig
+
+    with pytest.raises(ValueError, match="max_polls"):
+        Selector(analytic, "gps", config=SearchConfig(max_polls=0))
+
+
+def test_single_thread_blas_keeps_numpy_working():
+    from analysis.inverse.threads import single_thread_blas
+
+    assert single_thread_blas() >= 0
+    a = np.arange(12.0).reshape(3, 4)
+    assert (a @ a.T)[0, 0] == pytest.approx(14.0)
