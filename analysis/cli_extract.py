@@ -45,14 +45,14 @@ def extract(directories: tuple[Path, ...], out: Path, keep: tuple[int, int] | No
         with tqdm(total=len(paths), unit="gait", desc="extract", dynamic_ncols=True) as bar:
             rows, report = extract_all(paths, settings, workers, recover, bar.update)
         elapsed = time.perf_counter() - t0
+        for path, why in report.skipped:
+            click.echo(f"skipped {why}" if path in why else f"skipped {path}: {why}", err=True)
         used = [p for p in paths if str(p) not in {s for s, _ in report.skipped}]
         write_dataset(out, rows, used, settings, __version__)
     except DatasetError as exc:
         raise click.ClickException(str(exc)) from None
     rate = report.samples / elapsed if elapsed > 0 else 0.0
     click.echo(f"{report.gaits} gaits, {report.samples} samples in {elapsed:.1f} s ({rate:,.0f} samples/s) -> {out}")
-    for path, why in report.skipped:
-        click.echo(f"skipped {why}" if path in why else f"skipped {path}: {why}", err=True)
     if report.flags:
         click.echo("flags: " + ", ".join(f"{k} {v}" for k, v in report.flags.most_common()))
     else:

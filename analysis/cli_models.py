@@ -38,11 +38,10 @@ def train(dataset: Path, material: tuple[str, ...], family: str, models_dir: Pat
           max_epochs: int | None, patience: int, threads: int, device: str, holdout: bool, force: bool,
           quiet: bool) -> None:
     """Train forward models (gait -> thrust, power) on DATASET for each material and family."""
-    import pandas as pd
 
     from analysis.models import FAMILIES
     from analysis.models.artifacts import model_paths, save_model
-    from analysis.models.data import DatasetError, load_material
+    from analysis.models.data import DatasetError, dataset_materials, load_material
     from analysis.models.training import TrainSettings
     from analysis.models.training import train as train_one
 
@@ -51,8 +50,7 @@ def train(dataset: Path, material: tuple[str, ...], family: str, models_dir: Pat
     if bad:
         raise click.BadParameter(f"unknown {bad}; choose from {', '.join(FAMILIES)} or all", param_hint="--family")
     try:
-        materials = material or tuple(sorted(pd.read_parquet(dataset / "gaits.parquet", columns=["material"])
-                                             .material.unique()))
+        materials = material or dataset_materials(dataset)
         datas = {m: load_material(dataset, m) for m in materials}
     except (DatasetError, OSError) as exc:
         raise _fail(exc) from None

@@ -182,6 +182,8 @@ def _decoded(messages: Iterable[tuple[Any, Any, Any]], col: _Collector) -> Itera
         decoder = decoders.get(channel.id)
         if decoder is None:
             decoder = decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+            if decoder is None:
+                raise ValueError(f"channel {topic} is {channel.message_encoding!r}, not finbench's protobuf")
         yield topic, decoder(message.data), message.log_time
 
 
@@ -194,6 +196,8 @@ def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validat
         if summary is None:
             raise RecordingError(f"{path}: recording has no summary section; re-record the gait")
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        if METADATA_NAME not in meta:
+            return {}  # not ours: read_recording says so, without decoding another tool's channels
         if attachments or validate:
             col.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
         for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):

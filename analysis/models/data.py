@@ -110,16 +110,30 @@ class MaterialData:
         return Split(held, *masks)
 
 
+def _read_gaits(root: Path) -> pd.DataFrame:
+    path = root / "gaits.parquet"
+    if not path.exists():
+        raise DatasetError(f"{path}: not found; point at a directory written by `finbench extract`")
+    try:
+        gaits = pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises several kinds for a damaged file
+        raise DatasetError(f"{path}: unreadable Parquet ({type(exc).__name__}); re-run `finbench extract`") from None
+    missing = [c for c in ("gait_id", "material", *GAIT_COLUMNS, *TARGETS, *NOISE_COLUMNS) if c not in gaits]
+    if missing:
+        raise DatasetError(f"{path}: missing columns {missing}; re-run `finbench extract` (docs/architecture.md)")
+    return gaits
+
+
+def dataset_materials(root: Path | str) -> tuple[str, ...]:
+    """The materials a dataset holds (its gaits table checked as load_material checks it)."""
+    return tuple(sorted(_read_gaits(Path(root)).material.unique()))
+
+
 def load_material(root: Path | str, material: str | None = None) -> MaterialData:
     """The usable gaits (finite thrust and power) of one material of DATASET; `material` may be omitted if only one."""
     root = Path(root)
     path = root / "gaits.parquet"
-    if not path.exists():
-        raise DatasetError(f"{path}: not found; point at a directory written by `finbench extract`")
-    gaits = pd.read_parquet(path)
-    missing = [c for c in ("gait_id", "material", *GAIT_COLUMNS, *TARGETS, *NOISE_COLUMNS) if c not in gaits]
-    if missing:
-        raise DatasetError(f"{path}: missing columns {missing}; re-run `finbench extract` (docs/architecture.md)")
+    gaits = _read_gaits(root)
     materials = sorted(gaits.material.unique())
     if material is None:
         if len(materials) != 1:

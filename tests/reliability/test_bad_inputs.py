@@ -18,9 +18,7 @@ BAD_TOML = {
 
 #: found by this test, not yet fixed (owned by the analysis engineer): they must keep failing until fixed, then leave
 #: this list (the test fails when a known bug no longer reproduces, so the list cannot go stale)
-KNOWN_BUGS = {
-    ("view", "MCAP from another tool"): "analysis/recordings.py _decoded: TypeError 'NoneType' (no decoder for JSON)",
-    ("train", "dataset with missing columns"): "pyarrow ArrowInvalid traceback instead of a one-line error",
+KNOWN_BUGS: dict[tuple[str, str], str] = {
 }
 
 
