@@ -31,7 +31,7 @@ def test_make_test_passes() -> None:
 
 
 def test_make_fuzz_bounded_run() -> None:
-    """`make -C firmware fuzz FUZZ_SECONDS=10` runs the three libFuzzer harnesses (frame decoder, message decoder, command handler) without a finding."""
+    """`make -C firmware fuzz FUZZ_SECONDS=10` runs the three libFuzzer harnesses (frames, messages, commands)."""
     if shutil.which("clang-14") is None:
         pytest.fail("clang-14 is not installed: install clang-14 libclang-rt-14-dev (CI installs them)")
     out = _make("fuzz", "FUZZ_SECONDS=10", "FUZZ_REQUIRED=1", timeout=600)
