@@ -123,7 +123,8 @@ def monte_carlo(ev: Evaluator, inc: Incumbents, scale: np.ndarray, rng: np.rando
     bsz, k = inc.loss.shape
     owner = np.repeat(np.arange(bsz), k)
     dirs = inc.direction.reshape(-1)
-    _take_best(ev, inc, owner, dirs, sample_feasible(rng, bsz * k * n_global).reshape(bsz * k, n_global, 4))
+    if n_global:
+        _take_best(ev, inc, owner, dirs, sample_feasible(rng, bsz * k * n_global).reshape(bsz * k, n_global, 4))
     r = radius
     for _ in range(rounds):
         noise = rng.standard_normal((bsz * k, n_local, 4)) * r * scale

@@ -10,6 +10,7 @@ from analysis.fom import efficiency_loss, tip_speed
 from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import Table, gps
+from analysis.inverse.gps import _signed_scaled as _signed_scaled_rows
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
 from analysis.inverse.problem import Evaluator, Problems
 from analysis.inverse.space import make_gaits, project
@@ -21,8 +22,8 @@ ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
 class SearchConfig:
     """Algorithm parameters (docs/inverse.md explains each). Mesh sizes are in step-size units (L_K units)."""
 
-    mesh_init: float = 0.5  # Hooke-Jeeves: initial mesh
-    mesh_min: float = 1e-2  # Hooke-Jeeves: stop below this mesh
+    mesh_init: float = 0.25  # Hooke-Jeeves: initial mesh
+    mesh_min: float = 0.05  # Hooke-Jeeves: stop below this mesh
     mesh_max: float = 4.0  # GPS and HJ: largest mesh after expansions
     max_polls: int = 4  # GPS: at most this many polls (model calls) per decision
     table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)  # GPS search-step table: f, stroke, pitch, offset
@@ -33,12 +34,14 @@ class SearchConfig:
     gps_prune_after: int = 1
     gps_levels: int = 3  # GPS: mesh sizes m, m/2, m/4 polled in the same batch (24 candidates per point)
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
-    hj_iterations: int = 40
-    mc_global: int = 96
-    mc_local: int = 24
-    mc_rounds: int = 16
-    mc_radius: float = 1.5
-    mc_shrink: float = 0.65
+    hj_iterations: int = 5
+    hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
+    mc_global: int = 0  # Monte Carlo: uniform feasible samples per start (0: the table starts replace them)
+    mc_local: int = 16
+    mc_rounds: int = 4
+    mc_radius: float = 0.5
+    mc_shrink: float = 0.5
+    mc_table_starts: int = 1  # Monte Carlo: also start from the best table point(s) per direction (no model call)
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,10 @@ class Selector:
             raise ValueError(f"gps needs max_polls, gps_levels and table_starts >= 1 (the first poll scores the "
                              f"current gait), got {c.max_polls}, {c.gps_levels}, {c.table_starts}")
         self.objective = objective
-        self.table = Table.build(model, self.config.table_axes, steps) if algorithm == "gps" else None
+        self._table_starts = {"gps": c.table_starts, "monte-carlo": c.mc_table_starts,
+                              "hooke-jeeves": c.hj_table_starts}[algorithm]
+        uses_table = self._table_starts > 0
+        self.table = Table.build(model, self.config.table_axes, steps) if uses_table else None
 
     def select(self, current: np.ndarray, target_n: float, weights: Weights, seed: int = 0) -> SearchResult:
         """The next gait for one decision (seed feeds Monte Carlo only)."""
@@ -149,7 +155,22 @@ class Selector:
         shape = (bsz, 2)
         inc = Incumbents(kin, direction, scored.loss.reshape(shape), scored.thrust.reshape(shape),
                          scored.power.reshape(shape))
-        return inc
+        if self.table is None:
+            return inc
+        # table starts (mc_table_starts, hj_table_starts): ranked and scored from the table's predictions
+        t = self.table
+        z0 = _signed_scaled_rows(problems.current, self.steps)
+        picks = t.rank(z0, problems.target, np.asarray(problems.weights, float), problems.current[:, 4], self.steps,
+                       self.objective, self._table_starts)
+        gaits = t.gaits[picks]
+        kp = picks.shape[1]
+        owner = np.repeat(np.arange(bsz), kp)
+        loss = ev.score(owner, gaits.reshape(-1, 5), t.thrust[picks].ravel(), t.power[picks].ravel()).reshape(bsz, kp)
+        return Incumbents(np.concatenate([inc.kin, gaits[..., :4]], axis=1),
+                          np.concatenate([inc.direction, gaits[..., 4]], axis=1),
+                          np.concatenate([inc.loss, loss], axis=1),
+                          np.concatenate([inc.thrust, t.thrust[picks]], axis=1),
+                          np.concatenate([inc.power, t.power[picks]], axis=1))
 
     def _run(self, ev: Evaluator, inc: Incumbents, rng: np.random.Generator) -> None:
         """Run the chosen algorithm from the starting points."""

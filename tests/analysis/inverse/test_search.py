@@ -37,9 +37,10 @@ def test_pure_thrust_meets_an_attainable_request(selector):
 
 
 @pytest.mark.parametrize("algorithm", [
-    "gps", "monte-carlo",
-    pytest.param("hooke-jeeves", marks=pytest.mark.xfail(
-        strict=True, reason="classic HJ stalls on Eq. 1's oblique stroke edge (needs a joint f/stroke move)")),
+    "gps", "monte-carlo", "hooke-jeeves",  # HJ with its table start (the default)
+    pytest.param("hooke-jeeves-classic", marks=pytest.mark.xfail(
+        strict=True, reason="classic HJ (current gait and twin only) stalls on Eq. 1's oblique stroke edge "
+                            "(needs a joint f/stroke move)")),
 ])
 def test_an_unreachable_request_gets_the_maximum_thrust(algorithm, analytic):
     # the maximum lies on Eq. 1's stroke edge: scan it finely (pitch and offset at their best for each f)
@@ -47,7 +48,14 @@ def test_an_unreachable_request_gets_the_maximum_thrust(algorithm, analytic):
     edge = np.column_stack([f, stroke_limit(f), np.minimum(35.0, 75.0 - 26.0 * f - 1e-6), np.full_like(f, -22.5),
                             np.zeros_like(f)])
     t_max = analytic.predict(edge)[0].max()
-    res = Selector(analytic, algorithm).select(CURRENT, 5.0, Weights(1.0, 0.0, 0.0))
+    if algorithm == "hooke-jeeves-classic":
+        from analysis.inverse import SearchConfig
+
+        sel = Selector(analytic, "hooke-jeeves", config=SearchConfig(hj_table_starts=0, mesh_init=0.5, mesh_min=0.01,
+                                                                     hj_iterations=40))
+    else:
+        sel = Selector(analytic, algorithm)
+    res = sel.select(CURRENT, 5.0, Weights(1.0, 0.0, 0.0))
     assert res.thrust_n >= 0.995 * t_max
 
 
