@@ -18,6 +18,7 @@ from bench.device import DeviceError, DeviceLost
 from bench.recorder import final_name, sha256_of
 from bench.runner import UI, Context, DeviceFaulted, Runner
 from bench.transport import Link
+from bench.transport.base import TransportError
 
 CAMPAIGN_COPY = "campaign.toml"
 
@@ -51,6 +52,13 @@ def check_material(c: cp.Campaign, device: str) -> None:
         material = (parts.netloc + parts.path).strip("/")
         if material != c.material:
             raise SetupError(f"campaign material is {c.material} but the device {device} simulates {material}; "
+                             "fix campaign.material or the device URL")
+    elif parts.scheme == "replay":
+        from bench.transport.replay import recorded_material
+
+        recorded = recorded_material(device)
+        if recorded and recorded != c.material:
+            raise SetupError(f"campaign material is {c.material} but {device} was recorded with {recorded}; "
                              "fix campaign.material or the device URL")
 
 
@@ -164,7 +172,7 @@ def _run(c: cp.Campaign, steps: list[cp.GaitStep], out_dir: Path, journal: jn.Jo
     except DeviceFaulted as exc:
         runner.stop_actuators()
         return _halt(journal, out_dir, f"campaign stopped: {exc}", 2)
-    except (DeviceError, OSError) as exc:  # lost for good, refused, wrong protocol version
+    except (DeviceError, TransportError, OSError) as exc:  # lost for good, refused, wrong version, replay refusal
         journal.session("halted", reason=str(exc))
         return _halt(journal, out_dir, f"campaign halted: {exc}", 2)
     finally:

@@ -269,6 +269,7 @@ class Runner:
             "gait": step.to_dict(), "gait_id": step.gait_id,
             "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
             "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
+            "device_info": info.to_dict() if info else {},
             "device_url": self.ctx.device_url, "calibration": self.ctx.calibration.to_dict(),
             "sample_rate_hz": str(c.sample_rate_hz), "software_version": __version__, "host": socket.gethostname(),
             "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "campaign": c.to_dict(),

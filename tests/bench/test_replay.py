@@ -130,8 +130,9 @@ def test_a_gait_the_recording_does_not_hold_is_one_clear_line(tmp_path: Path, ol
                                                               expect: str) -> None:
     source = SAMPLES / "rigid" / "backward"
     r = replay_run(source, tmp_path / "out", f"replay://{source}?speed=max", _campaign_variant(tmp_path, old, new))
-    assert r.returncode == 1
-    errors = [line for line in r.stderr.splitlines() if line.startswith("Error:")]
+    # a refusal halts the campaign like a device that refuses: exit 2, a resumable journal, one line saying why
+    assert r.returncode == 2
+    errors = [line for line in r.stderr.splitlines() if line.startswith("campaign halted:")]
     assert len(errors) == 1 and expect in errors[0] and f"replay://{source}" in errors[0], r.stderr[-2000:]
     if "Hz" not in expect:
         assert "f1.250_s40" in errors[0] or "f2.000_s32.5" in errors[0] or "(8 cycles)" in errors[0]
@@ -141,8 +142,8 @@ def test_host_that_waits_for_more_than_the_recording_holds_gets_a_clear_line(tmp
     source = SAMPLES / "rigid" / "backward"
     cfg = _campaign_variant(tmp_path, "rest_s = 0.5", "rest_s = 3.0")
     r = replay_run(source, tmp_path / "out", f"replay://{source}?speed=max&stall_s=1", cfg)
-    assert r.returncode == 1
-    errors = [line for line in r.stderr.splitlines() if line.startswith("Error:")]
+    assert r.returncode == 2
+    errors = [line for line in r.stderr.splitlines() if line.startswith("campaign halted:")]
     assert len(errors) == 1 and "did not send TARE" in errors[0] and "g0000_" in errors[0], r.stderr[-2000:]
 
 
