@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup system-deps venv firmware demo test lint generate bench clean
+.PHONY: setup system-deps venv firmware demo test lint generate bench reliability reliability-ci clean
 setup: system-deps venv firmware
 
 system-deps:
@@ -26,6 +26,13 @@ lint: venv
 
 test: setup lint
 	$(BIN)/python -m pytest
+	$(MAKE) reliability-ci
+
+reliability: setup
+	FINBENCH_RELIABILITY=full $(BIN)/python -m pytest tests/reliability
+
+reliability-ci: setup
+	FINBENCH_RELIABILITY=ci $(BIN)/python -m pytest tests/reliability
 
 generate: venv
 	$(BIN)/python -m protocol.codegen
