@@ -18,6 +18,8 @@ from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import StepSizes
 from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
 
+#: rows per model call when the table is predicted (the 2 x 32 LSTM over 50 steps needs ~30 MB per 1024 rows)
+TABLE_CHUNK = 1024
 #: complete poll set +-e_i (2n = 8 directions), rows
 _DIRS = np.concatenate([np.eye(4), -np.eye(4)])
 
@@ -36,10 +38,12 @@ class Table:
 
     @classmethod
     def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes) -> Table:
-        """Predict the table once (one batch)."""
+        """Predict the table once (in batches of TABLE_CHUNK: bounds the LSTM's activation memory)."""
         kin = coarse_table(axes)
         gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
-        thrust, power = (np.asarray(a, float) for a in model.predict(gaits))
+        parts = [model.predict(gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
+        thrust = np.concatenate([np.asarray(t, float) for t, _ in parts])
+        power = np.concatenate([np.asarray(p, float) for _, p in parts])
         z = _signed_scaled(gaits, steps)
         rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32)
         return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32))

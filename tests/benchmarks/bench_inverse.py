@@ -7,6 +7,7 @@ Prints every figure; asserts nothing. One torch thread (the vehicle computer's b
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 import tracemalloc
@@ -18,6 +19,7 @@ from analysis.inverse import ALGORITHMS, Selector, Weights
 from analysis.inverse.brute import BruteForce
 from analysis.inverse.check import brute_losses, quality, random_cases, search_losses
 from analysis.inverse.forward import AnalyticModel, ForwardModel, TorchForward
+from analysis.inverse.threads import single_thread_blas
 
 
 def torch_models(models_dir: str | None, material: str) -> dict[str, ForwardModel]:
@@ -40,18 +42,21 @@ def torch_models(models_dir: str | None, material: str) -> dict[str, ForwardMode
 
 
 def latency(model: ForwardModel, algorithm: str, n: int, seed: int = 0) -> dict[str, float]:
-    """p50/p99 per-decision wall time (ms), mean evaluations and model calls, over n random decisions."""
+    """p50/p99 per-decision wall time and thread CPU time (ms), mean evaluations and model calls, over n random
+    decisions. On a shared machine the wall p99 measures the other jobs (preemption); the CPU time does not."""
     sel = Selector(model, algorithm)
     cases = random_cases(seed, n)
-    times, evals, calls = [], [], []
+    times, cpu, evals, calls = [], [], [], []
     for i in range(n):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         r = sel.select(cases.current[i], cases.target[i], Weights(*cases.weights[i]), i)
+        cpu.append(time.thread_time() - c0)
         times.append(time.perf_counter() - t0)
         evals.append(r.evaluations)
         calls.append(r.model_calls)
-    t = 1e3 * np.array(times)
+    t, c = 1e3 * np.array(times), 1e3 * np.array(cpu)
     return {"p50_ms": float(np.median(t)), "p99_ms": float(np.quantile(t, 0.99)), "max_ms": float(t.max()),
+            "cpu_p50_ms": float(np.median(c)), "cpu_p99_ms": float(np.quantile(c, 0.99)),
             "evaluations": float(np.mean(evals)), "calls": float(np.mean(calls))}
 
 
@@ -99,10 +104,13 @@ def main() -> None:
     ap.add_argument("--quality-cases", type=int, default=500)
     ap.add_argument("--full-sweep", action="store_true", help="run the whole sweep instead of extrapolating")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--lstm-quality", action="store_true", help="also run the LSTM's dense-grid brute force (slow)")
+    ap.add_argument("--lstm-sweep", action="store_true", help="also time one sweep chunk with the LSTM models")
+    ap.add_argument("--no-sweep", action="store_true", help="skip the sweep timing")
     args = ap.parse_args()
-    import os
-
-    print(f"cores: {os.cpu_count()}; one torch thread per process")
+    single_thread_blas()
+    print(f"cores: {os.cpu_count()}; one torch thread and one BLAS thread per process; "
+          f"load average {os.getloadavg()[0]:.1f} {os.getloadavg()[1]:.1f} {os.getloadavg()[2]:.1f}")
     models: dict[str, ForwardModel] = {"analytic": AnalyticModel(args.material)}
     try:
         models.update(torch_models(args.models, args.material))
@@ -114,6 +122,7 @@ def main() -> None:
         for algo in ALGORITHMS:
             r = latency(model, algo, args.latency_cases if "lstm" not in name else args.latency_cases // 3)
             print(f"  {algo:13s} p50 {r['p50_ms']:7.2f} ms  p99 {r['p99_ms']:7.2f} ms  max {r['max_ms']:7.2f} ms  "
+                  f"(cpu p50 {r['cpu_p50_ms']:6.2f} p99 {r['cpu_p99_ms']:6.2f})  load {os.getloadavg()[0]:.1f}  "
                   f"evaluations {r['evaluations']:6.0f}  model calls {r['calls']:5.1f}  "
                   f"peak heap {peak_memory(model, algo):7.0f} KiB")
     print(f"  process max RSS so far: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
@@ -122,7 +131,7 @@ def main() -> None:
         if "untrained" in name:
             print(f"{name}: skipped (an untrained net's losses can be ~0 or negative: the ratio means nothing)")
             continue
-        if "lstm" in name:
+        if "lstm" in name and not args.lstm_quality:
             print(f"{name}: skipped (the dense-grid brute force would take ~{1.2e6 / 9e3 / 60:.0f} min)")
             continue
         brute = BruteForce(model)
@@ -132,10 +141,14 @@ def main() -> None:
         for algo in ALGORITHMS:
             loss, _ = search_losses(Selector(model, algo), cases)
             print("  " + quality(algo, loss, ref).line())
+    if args.no_sweep:
+        return
     print("\n== sweep (231 weights x 1000 requests x 3 materials x 2 request sets) ==")
     sweep_timing("analytic", "analytic", "dnn", 33, args.jobs, args.full_sweep)
     if args.models:
         sweep_timing("dnn", args.models, "dnn", 33, args.jobs, args.full_sweep)
+        if args.lstm_sweep:
+            sweep_timing("lstm", args.models, "lstm", 33, args.jobs, False)
     else:
         print("  dnn: needs trained models (--models MODELS); not timed")
 
