@@ -89,12 +89,14 @@ def detect_cycles(
     frequency_hz: float,
     n_cycles: int,
     fs: float,
+    pitch_lead_deg: float = 90.0,
 ) -> Cycles:
     """Time steady cycles 1..n_cycles from the measured angles, checked against the firmware cycle counter.
 
     The measured angle lags the command (servo lag, larger outside the attainable region), so each measured
     cycle is the span between successive upward zero crossings of the low-passed angle, matched to the firmware
-    cycle whose start it follows by one common lag.
+    cycle whose start it follows by one common lag. When the pitch times the cycles, its commanded lead over the
+    stroke (`pitch_lead_deg`, analysis.kinematics.pitch_phase_deg) is taken out first, so only the servo lag is left.
     """
     period = 1.0 / frequency_hz
     fw_start, fw_end = firmware_windows(t, cycle, n_cycles)
@@ -111,7 +113,8 @@ def detect_cycles(
             break
     if source == "firmware" or np.isnan(fw_start[0]):
         return _from_firmware(fw_start, fw_end, period, source_ok=source == "firmware")
-    return _match(crossings, fw_start, period, source, n_cycles)
+    lead_s = ((pitch_lead_deg % 360.0) / 360.0) * period if source == "pitch" else 0.0
+    return _match(crossings, fw_start - lead_s, period, source, n_cycles)
 
 
 def _from_firmware(fw_start: np.ndarray, fw_end: np.ndarray, period: float, source_ok: bool) -> Cycles:

@@ -10,7 +10,7 @@ import numpy as np
 from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
 from analysis.cycles import choose, detect_cycles
 from analysis.gait_space import attainable
-from analysis.kinematics import spo_from_pitch_lead
+from analysis.kinematics import pitch_phase_deg, spo_from_pitch_lead
 from analysis.quality import FLAG_NAMES, Thresholds, flags_for
 from analysis.recordings import Recording
 from analysis.units import to_signals
@@ -76,14 +76,16 @@ def extract_gait(rec: Recording, settings: Settings | None = None) -> GaitRows:
     sig = to_signals(rec)
     n = ident["cycles_requested"]
     f = ident["frequency_hz"]
-    cyc = detect_cycles(sig.t, sig.stroke_deg, sig.pitch_deg, sig.cycle, f, n, sig.fs)
+    lead = float(pitch_phase_deg(ident["stroke_pitch_offset_deg"], ident["direction"]))
+    cyc = detect_cycles(sig.t, sig.stroke_deg, sig.pitch_deg, sig.cycle, f, n, sig.fs, pitch_lead_deg=lead)
     keep = settings.kept(n)
     used = choose(cyc, keep)
     cycle_rows = []
     for number, start, end, u in zip(cyc.numbers, cyc.starts, cyc.ends, used, strict=True):
         vals = cycle_values(sig, float(start), float(end), f)
         vals["phase_offset_deg"] = float(spo_from_pitch_lead(vals.pop("pitch_lead_deg"), ident["direction"]))
-        cycle_rows.append({"gait_id": ident["gait_id"], "cycle": int(number), "used": bool(u),
+        cycle_rows.append({"campaign_id": ident["campaign_id"], "material": ident["material"],
+                           "gait_id": ident["gait_id"], "cycle": int(number), "used": bool(u),
                            "start_s": float(start), "end_s": float(end), **vals})
     used_rows = [r for r in cycle_rows if r["used"]]
     row = dict(ident)
@@ -91,7 +93,7 @@ def extract_gait(rec: Recording, settings: Settings | None = None) -> GaitRows:
     row["cycles_used"] = len(used_rows)
     row["cycle_source"] = cyc.source
     row.update(_truth(rec, [r["cycle"] for r in used_rows]))
-    histories = _histories(sig, used_rows, settings.bins, ident["gait_id"])
+    histories = _histories(sig, used_rows, settings.bins, ident)
     wanted = keep[1] - keep[0] + 1
     raw_counts = np.stack([rec.raw[k] for k in ("stroke_pot", "pitch_pot", "load_x", "load_y", "load_z",
                                                  "stroke_current", "pitch_current", "supply")], axis=1)
@@ -150,18 +152,19 @@ def _truth(rec: Recording, used: list[int]) -> dict[str, float]:
             "truth_power_w": float(np.mean([t["power_w"] for t in picked]))}
 
 
-def _histories(sig: Any, used_rows: list[dict[str, Any]], bins: int, gait_id: str) -> dict[str, np.ndarray]:
+def _histories(sig: Any, used_rows: list[dict[str, Any]], bins: int, ident: dict[str, Any]) -> dict[str, np.ndarray]:
     per = [resample_cycle(sig, r["start_s"], r["end_s"], bins) for r in used_rows]
     names = ("stroke_deg", "pitch_deg", "thrust_n", "power_w")
+    keys = ("campaign_id", "material", "gait_id")
     if not per:
-        return {"gait_id": np.array([], object), "cycle": np.array([], int), "bin": np.array([], int),
+        return {**{k: np.array([], object) for k in keys}, "cycle": np.array([], int), "bin": np.array([], int),
                 "phase": np.array([]), **{k: np.array([]) for k in names}}
     cycles = [r["cycle"] for r in used_rows] + [-1]
     stacks = {k: np.stack([p[k] for p in per]) for k in names}
     blocks = {k: np.concatenate([stacks[k], stacks[k].mean(axis=0, keepdims=True)]) for k in names}
     n_rows = len(cycles) * bins
     return {
-        "gait_id": np.full(n_rows, gait_id, dtype=object),
+        **{k: np.full(n_rows, ident[k], dtype=object) for k in keys},
         "cycle": np.repeat(np.array(cycles, int), bins),
         "bin": np.tile(np.arange(bins), len(cycles)),
         "phase": np.tile(per[0]["phase"], len(cycles)),

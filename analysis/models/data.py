@@ -80,8 +80,12 @@ class MaterialData:
         path = self.root / "histories.parquet"
         if not path.exists():
             raise DatasetError(f"{path}: missing; the LSTM needs it (re-run `finbench extract`)")
-        h = pd.read_parquet(path, columns=["gait_id", "cycle", "bin", "thrust_n", "power_w"],
-                            filters=[("cycle", "==", -1)])
+        try:
+            h = pd.read_parquet(path, columns=["material", "gait_id", "cycle", "bin", "thrust_n", "power_w"],
+                                filters=[("cycle", "==", -1), ("material", "==", self.material)])
+        except Exception as exc:  # pyarrow: a missing column or a damaged file
+            raise DatasetError(f"{path}: unreadable or missing columns ({type(exc).__name__}); "
+                               "re-run `finbench extract`") from None
         h = h[h.gait_id.isin(set(self.gaits.gait_id))]
         bins = int(h["bin"].max()) + 1 if len(h) else 0
         counts = h.groupby("gait_id").size()

@@ -168,6 +168,8 @@ def write_synthetic_dataset(
 
     table.to_parquet(out / "gaits.parquet", index=False)
     pd.concat(cycle_rows, ignore_index=True).to_parquet(out / "cycles.parquet", index=False)
+    hist.insert(0, "material", material)
+    hist.insert(0, "campaign_id", f"synthetic-{material}")
     hist.to_parquet(out / "histories.parquet", index=False)
     meta = {
         "format_version": 1,
