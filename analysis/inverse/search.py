@@ -34,11 +34,11 @@ class SearchConfig:
     gps_prune_after: int = 1
     gps_levels: int = 3  # GPS: mesh sizes m, m/2, m/4 polled in the same batch (24 candidates per point)
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
-    hj_iterations: int = 5
+    hj_iterations: int = 3
     hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
     mc_global: int = 0  # Monte Carlo: uniform feasible samples per start (0: the table starts replace them)
     mc_local: int = 16
-    mc_rounds: int = 4
+    mc_rounds: int = 3
     mc_radius: float = 0.5
     mc_shrink: float = 0.5
     mc_table_starts: int = 1  # Monte Carlo: also start from the best table point(s) per direction (no model call)
