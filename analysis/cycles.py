@@ -113,8 +113,26 @@ def detect_cycles(
             break
     if source == "firmware" or np.isnan(fw_start[0]):
         return _from_firmware(fw_start, fw_end, period, source_ok=source == "firmware")
-    lead_s = ((pitch_lead_deg % 360.0) / 360.0) * period if source == "pitch" else 0.0
-    return _match(crossings, fw_start - lead_s, period, source, n_cycles)
+    if source == "stroke":
+        return _match(crossings, fw_start, period, source, n_cycles)
+    return _pitch_timed(crossings, fw_start, fw_end, period, pitch_lead_deg, n_cycles)
+
+
+def _pitch_timed(crossings: np.ndarray, fw_start: np.ndarray, fw_end: np.ndarray, period: float,
+                 pitch_lead_deg: float, n_cycles: int) -> Cycles:
+    """The stroke does not move: cycles are the firmware's, delayed by the servo lag measured on the pitch.
+
+    The pitch crosses zero upwards a fraction (pitch_lead_deg / 360) of a period off the stroke phase, so the
+    first or last of those crossings can fall in a ramp and be missed; one missing crossing is expected.
+    """
+    lead_s = ((pitch_lead_deg % 360.0) / 360.0) * period
+    m = _match(crossings, fw_start - lead_s, period, "pitch", n_cycles)
+    ok = ~np.isnan(fw_start)
+    numbers = np.arange(1, n_cycles + 1)[ok]
+    missing = tuple(int(k) for k in np.arange(1, n_cycles + 1)[~ok])
+    periods_off = len(m.starts) and np.any(np.abs((m.ends - m.starts) - period) > 0.1 * period)
+    disagree = bool(missing) or bool(periods_off) or len(m.missing) > 1
+    return Cycles(fw_start[ok] + m.lag_s, fw_end[ok] + m.lag_s, numbers, "pitch", m.lag_s, missing, disagree)
 
 
 def _from_firmware(fw_start: np.ndarray, fw_end: np.ndarray, period: float, source_ok: bool) -> Cycles:

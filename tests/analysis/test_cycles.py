@@ -41,8 +41,11 @@ def test_detects_ten_cycles_with_their_lag():
 
 
 def test_small_stroke_falls_back_to_pitch_then_firmware():
-    t, s, p, cycle, _ = _trace(stroke=0.0)
-    assert detect_cycles(t, s, p, cycle, 1.5, 10, FS).source == "pitch"
+    t, s, p, cycle, truth = _trace(stroke=0.0)
+    c = detect_cycles(t, s, p, cycle, 1.5, 10, FS, pitch_lead_deg=np.degrees(0.4))
+    assert c.source == "pitch" and list(c.numbers) == list(range(1, 11)) and not c.disagree
+    assert c.lag_s == pytest.approx(0.04, abs=0.003)  # the servo lag, the pitch's own lead taken out
+    assert np.max(np.abs(c.starts - truth)) < 0.003
     t, s, p, cycle, _ = _trace(stroke=0.0, pitch=0.0)
     c = detect_cycles(t, s, p, cycle, 1.5, 10, FS)
     assert c.source == "firmware" and len(c.numbers) == 10
