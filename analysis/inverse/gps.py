@@ -166,7 +166,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     p_lim = 75.0 - EDGE_MARGIN_DEG
     # the first batch scores the current gaits and twins and polls the table starts; the pruning then decides
     # which points (current gaits included) poll on
-    active = np.setdiff1d(np.arange(bsz * k), unscored) if poll_current_first is False else np.arange(bsz * k)
+    active = np.arange(bsz * k) if poll_current_first else np.flatnonzero(np.arange(bsz * k) % k >= 2)
     for it in range(max_polls):
         if it >= prune_after and np.isfinite(prune) and len(active):
             dec_best = loss.reshape(bsz, k).min(axis=1)
