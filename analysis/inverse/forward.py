@@ -95,6 +95,8 @@ class TorchForward:
     def __init__(self, loaded: object) -> None:
         self.loaded = loaded
         self.name = f"{getattr(loaded, 'family', 'torch')}"
+        #: per-gait cost high enough that the search de-duplicates large batches first (analysis.inverse.gps)
+        self.dedupe_batches = self.name in ("lstm", "cnn")
 
     def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Thrust (N) and power (W) of each gait (N, 5)."""

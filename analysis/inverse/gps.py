@@ -20,6 +20,8 @@ from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UP
 
 #: rows per model call when the table is predicted (the 2 x 32 LSTM over 50 steps needs ~30 MB per 1024 rows)
 TABLE_CHUNK = 1024
+#: batches of at least this many gaits are de-duplicated before the model call (_predict_unique)
+DEDUPE_MIN = 512
 #: complete poll set +-e_i (2n = 8 directions), rows
 _DIRS = np.concatenate([np.eye(4), -np.eye(4)])
 
@@ -186,10 +188,9 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         if n_u:
             gaits[:n_u, :4] = kin[unscored]
             gaits[:n_u, 4] = direction[unscored]
-        t_all, p_all = model.predict(gaits)
-        t_all, p_all = np.asarray(t_all, float), np.asarray(p_all, float)
+        t_all, p_all, n_eval = _predict_unique(model, gaits)
         calls += 1
-        evaluations += len(gaits)
+        evaluations += n_eval
         if n_u:
             cu = const[unscored]
             zu = kin[unscored] * cu[:, 0:4] - cu[:, 4:8]
@@ -222,6 +223,23 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     best = np.argmin(loss2, axis=1)
     flat = np.arange(bsz) * k + best
     return GpsOutcome(kin[flat], direction[flat], loss[flat], thrust[flat], power[flat], evaluations, calls)
+
+
+def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Thrust and power of every gait (N, 5), each distinct gait predicted once when the batch is large.
+
+    In the sweep's lockstep batches many weights poll from the same table start, so about half the candidates
+    repeat (measured: 49 % unique over 100 requests x 33 weights); single decisions (< DEDUPE_MIN gaits) skip it,
+    and so do models that do not set `dedupe_batches` (for the DNN, ~1 us per gait, np.unique costs what it saves;
+    the LSTM, ~27 us per gait, halves its sweep time).
+    """
+    if len(gaits) < DEDUPE_MIN or not getattr(model, "dedupe_batches", False):
+        t, p = model.predict(gaits)
+        return np.asarray(t, float), np.asarray(p, float), len(gaits)
+    key = np.ascontiguousarray(gaits).view(np.dtype((np.void, gaits.dtype.itemsize * gaits.shape[1]))).ravel()
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    t, p = model.predict(gaits[first])
+    return np.asarray(t, float)[inverse], np.asarray(p, float)[inverse], len(first)
 
 
 def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: ignore[no-untyped-def]

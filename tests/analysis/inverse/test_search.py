@@ -142,3 +142,16 @@ def test_single_thread_blas_keeps_numpy_working():
     assert single_thread_blas() >= 0
     a = np.arange(12.0).reshape(3, 4)
     assert (a @ a.T)[0, 0] == pytest.approx(14.0)
+
+
+def test_large_batches_are_deduplicated_for_expensive_models(analytic):
+    class Expensive(CountingModel):
+        dedupe_batches = True
+
+    plain, expensive = CountingModel(analytic), Expensive(analytic)
+    cases = random_cases(9, 40)
+    target = np.full(40, 0.3)  # lockstep: many decisions poll from the same table start
+    a = Selector(plain, "gps").select_batch(cases.current, target, cases.weights)
+    b = Selector(expensive, "gps").select_batch(cases.current, target, cases.weights)
+    assert b.loss == pytest.approx(a.loss, rel=1e-12)
+    assert b.evaluations < a.evaluations
