@@ -116,4 +116,4 @@ def demo(out_root: Path, seed: int, cycles: int) -> None:
     write_campaigns(out, seed)
     click.echo(f"demo output: {out}")
     run_steps(plan(out, seed, cycles))
-    click.echo(f"report: {out / 'report' / 'index.html'}")
+    click.echo(f"report: {out / 'report' / 'report.html'}")
