@@ -107,6 +107,12 @@ def main() -> None:
         p50, p99 = latency(fm, x)
         rates = [throughput(fm, x, b) for b in (1, 16, 4096)]
         print(f"{family:8s} {p50:8.1f} {p99:8.1f} {rates[0]:11,.0f} {rates[1]:12,.0f} {rates[2]:14,.0f}", flush=True)
+        if fm.fast is not None:  # the same model through nn.Module, for comparison with the dense fast path
+            slow = ForwardModel(fm.net, fm.card, fast=False)
+            p50, p99 = latency(slow, x)
+            rates = [throughput(slow, x, b) for b in (1, 16, 4096)]
+            print(f"{'(module)':8s} {p50:8.1f} {p99:8.1f} {rates[0]:11,.0f} {rates[1]:12,.0f} {rates[2]:14,.0f}",
+                  flush=True)
 
     lstm = ForwardModel.load(model_paths(models, data.material, "lstm")[1])
     for threads in (1, 2):
