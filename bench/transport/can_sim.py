@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import os
-import select
-import subprocess
 from pathlib import Path
 
 from bench.transport.base import TransportError
+from bench.transport.child import PortProcess
 from bench.transport.sim import MATERIALS_DIR, REPO
 
 FIN_BUS_DEFAULT = REPO / "firmware" / "build" / "fin-bus"
@@ -36,14 +35,9 @@ class FinBus:
             args += ["--grace-ms", str(grace_ms)]
         self.fd = fd
         self.nodes = dict(nodes)
-        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert self.process.stdout is not None
-        ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
-        line = self.process.stdout.readline() if ready else ""
-        if not line.startswith("PORT "):
-            self.stop()
-            raise TransportError(f"fin-bus did not start: {line.strip() or 'no PORT line within 10 s'}")
-        self.port = line.split(None, 1)[1].strip()
+        self._child = PortProcess(args, "fin-bus")
+        self.process = self._child.process
+        self.port = self._child.port
         SIMULATED_PORTS.add(self.port)
 
     def url(self, node: int) -> str:
@@ -52,16 +46,7 @@ class FinBus:
 
     def stop(self) -> None:
         """Terminates fin-bus (kills it if it does not exit within 5 s)."""
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        for stream in (self.process.stdout, self.process.stderr):
-            if stream:
-                stream.close()
+        self._child.stop()
 
     def __enter__(self) -> FinBus:
         return self

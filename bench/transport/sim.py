@@ -8,13 +8,12 @@ neither SIM_OPTIONS nor FAULT_OPTIONS are refused by name.
 from __future__ import annotations
 
 import os
-import select
-import subprocess
 import time
 from pathlib import Path
 from urllib.parse import parse_qsl, urlsplit
 
 from bench.transport.base import Link, TransportError
+from bench.transport.child import PortProcess
 from bench.transport.faults import FAULT_OPTIONS, FaultSpec, open_with_faults, parse_fault_options
 from bench.transport.serial_port import SerialLink
 
@@ -36,7 +35,7 @@ def fin_sim_path() -> Path:
     return Path(os.environ.get("FINBENCH_FIN_SIM", FIN_SIM_DEFAULT))
 
 
-class SimProcess:
+class SimProcess(PortProcess):
     """A running fin-sim: started with a material and sim:// options, its pseudo-terminal path in `port`."""
 
     def __init__(self, material: str, options: dict[str, str] | None = None) -> None:
@@ -46,31 +45,7 @@ class SimProcess:
         args = [str(exe), "--material", material, "--materials-dir", str(MATERIALS_DIR)]
         for key, value in (options or {}).items():
             args += [SIM_OPTIONS[key], value]
-        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.port = self._read_port_line()
-
-    def _read_port_line(self) -> str:
-        assert self.process.stdout is not None
-        ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
-        line = self.process.stdout.readline() if ready else ""
-        if not line.startswith("PORT "):
-            self.stop()
-            err = (self.process.stderr.read() if self.process.stderr else "").strip()
-            raise TransportError(f"fin-sim did not start: {err or line.strip() or 'no PORT line within 10 s'}")
-        return line.split(None, 1)[1].strip()
-
-    def stop(self) -> None:
-        """Terminates fin-sim (kills it if it does not exit within 5 s)."""
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        for stream in (self.process.stdout, self.process.stderr):
-            if stream:
-                stream.close()
+        super().__init__(args, "fin-sim")
 
 
 class SimLink(SerialLink):

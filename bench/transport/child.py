@@ -1,0 +1,40 @@
+"""A host-build executable (fin-sim, fin-bus) run as a child process that prints `PORT <pty path>` when ready."""
+
+from __future__ import annotations
+
+import select
+import subprocess
+
+from bench.transport.base import TransportError
+
+
+class PortProcess:
+    """Starts `args`, waits up to 10 s for its `PORT /dev/pts/N` line, and stops it (terminate, then kill)."""
+
+    def __init__(self, args: list[str], name: str) -> None:
+        self.name = name
+        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.port = self._read_port_line()
+
+    def _read_port_line(self) -> str:
+        assert self.process.stdout is not None
+        ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
+        line = self.process.stdout.readline() if ready else ""
+        if not line.startswith("PORT "):
+            self.stop()
+            err = (self.process.stderr.read() if self.process.stderr else "").strip()
+            raise TransportError(f"{self.name} did not start: {err or line.strip() or 'no PORT line within 10 s'}")
+        return line.split(None, 1)[1].strip()
+
+    def stop(self) -> None:
+        """Terminates the process (kills it if it does not exit within 5 s) and closes its pipes."""
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream:
+                stream.close()
