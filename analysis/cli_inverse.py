@@ -39,7 +39,9 @@ def _gait(text: str) -> np.ndarray:
 def _selector(models: str, material: str, family: str, algorithm: str, steps: StepSizes, objective: str = "thrust"):
     from analysis.inverse.forward import load_forward_model
     from analysis.inverse.search import Selector
+    from analysis.inverse.threads import single_thread_blas
 
+    single_thread_blas()  # one decision's small batches: extra BLAS threads only contend (docs/inverse.md)
     try:
         model = load_forward_model(models, material, family)
     except (RuntimeError, ValueError, OSError) as exc:
