@@ -59,20 +59,6 @@ def poll(ev: Evaluator, inc: Incumbents, mesh: np.ndarray, active: np.ndarray, d
     return improved
 
 
-def pattern_search(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: np.ndarray, mesh_min: float,
-                   mesh_max: float, max_polls: int) -> None:
-    """Generalized pattern search polling (Torczon 1997): expand the mesh x2 on success, halve it on failure."""
-    dirs = coordinate_directions(inc.kin.shape[-1])
-    mesh = mesh_init.astype(float).copy()
-    active = mesh >= mesh_min
-    for _ in range(max_polls):
-        if not active.any():
-            break
-        improved = poll(ev, inc, mesh, active, dirs, scale)
-        mesh = np.where(active, np.where(improved, np.minimum(2.0 * mesh, mesh_max), 0.5 * mesh), mesh)
-        active = mesh >= mesh_min
-
-
 def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: float, mesh_min: float,
                  max_iterations: int) -> None:
     """Hooke & Jeeves (1961): coordinate-wise exploration, then a pattern move along the last success.
@@ -145,4 +131,4 @@ def _take_best(ev: Evaluator, inc: Incumbents, owner: np.ndarray, dirs: np.ndarr
                scored.power[flat])
 
 
-__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves", "monte_carlo", "pattern_search"]
+__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves", "monte_carlo"]

@@ -1,11 +1,11 @@
 """Generalized pattern search (Torczon 1997), written for latency: the table search step and the complete polls of
 every start of every decision, one forward-model batch per poll, few numpy operations per poll.
 
-Same method as `algorithms.pattern_search` driven through `problem.Evaluator` (which Hooke-Jeeves and Monte Carlo
-still use), with three changes that cut the model calls and evaluations per decision (docs/inverse.md, "Latency"):
-the search step ranks a finer precomputed table and keeps its best point per direction; the current gait and its
-twin are scored in the first poll's batch (no separate call); the poll stops at a coarser mesh (0.05 step units,
-half a degree of stroke) or after `max_polls` polls.
+The mesh expands on success and shrinks on failure, as in Torczon's method; unlike `problem.Evaluator` (which
+Hooke-Jeeves and Monte Carlo use) it has three changes that cut the model calls and evaluations per decision
+(docs/inverse.md, "Latency"): the search step ranks a finer precomputed table and keeps its best point per
+direction; the current gait and its twin are scored in the first poll's batch (no separate call); the poll stops
+at a coarser mesh (0.05 step units, half a degree of stroke) or after `max_polls` polls.
 """
 
 from __future__ import annotations
