@@ -19,7 +19,9 @@ from bench import journal as jn
 pytestmark = pytest.mark.usefixtures("fin_sim")
 TRIALS = 20
 GAITS = 4
-DEVICE = "sim://rigid?seed=11&speed=max"
+# paced at 4x real time so a seeded kill moment (up to 0.6 s after a gait starts) lands inside the run on a fast,
+# quiet machine too (at speed=max a 4-gait campaign can finish before it)
+DEVICE = "sim://rigid?seed=11&speed=4"
 
 
 def _start(args: list[str], cwd: Path) -> subprocess.Popen[bytes]:
