@@ -17,7 +17,7 @@ def extracted(tmp_path_factory, fin_sim):
     for material in MATERIALS:
         d = tmp_path_factory.mktemp(material) / "run"
         text = campaign_text(material, stroke=[15, 40], pitch=[25], freq=[1.0, 2.0], offset=[-22.5],
-                             directions=("forward", "backward"), max_loss=0.05)
+                             directions=("forward", "backward"))
         rows, report = extract_all(find_recordings([run_campaign(d, text)]), workers=1)
         assert not report.skipped
         out[material] = [r.gait for r in rows]
