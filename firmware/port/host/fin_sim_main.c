@@ -11,6 +11,7 @@
 #include "fin_device.h"
 #include "fin_fixture.h"
 #include "fin_plant.h"
+#include "host_config.h"
 #include "host_fixture.h"
 #include "host_link.h"
 #include "host_pace.h"
@@ -120,23 +121,9 @@ bad:
 
 static fin_status_t device_config(const fin_material_t *m, fin_device_config_t *cfg)
 {
-    fin_device_config_default(cfg);
-    const fin_material_params_t *p = &m->m;
-    const fin_sensor_params_t *s = &m->s;
-    float v = (float)p->supply_v;
-    fin_pid_config_t ps = {(float)p->stroke_kp, (float)p->stroke_ki, (float)p->stroke_kd, (float)p->stroke_kff,
-                           0.001f, 0.002f, v, v};
-    fin_pid_config_t pp = {(float)p->pitch_kp, (float)p->pitch_ki, (float)p->pitch_kd, (float)p->pitch_kff,
-                           0.001f, 0.002f, v, v};
-    cfg->pid_stroke = ps;
-    cfg->pid_pitch = pp;
-    fin_scale_t pot = {(float)s->pot_zero_counts, (float)s->pot_deg_per_count};
-    fin_scale_t cur = {(float)s->current_zero_counts, (float)s->current_a_per_count};
-    cfg->calib.stroke_pot_deg = cfg->calib.pitch_pot_deg = pot;
-    cfg->calib.stroke_current_a = cfg->calib.pitch_current_a = cur;
-    snprintf(cfg->build_id, sizeof cfg->build_id, "%s", FIN_BUILD_ID);
-    snprintf(cfg->device_id, sizeof cfg->device_id, "sim-%.12s", m->name);
-    return FIN_OK;
+    char id[32];
+    snprintf(id, sizeof id, "sim-%.12s", m->name);
+    return host_config_device(m, FIN_BUILD_ID, id, cfg);
 }
 
 /* The lockstep window: as many blocks as fit in 80 % of the watchdog time, so the first heartbeat of a session

@@ -6,6 +6,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "host_config.h"
+
 static uint64_t node_now(void *ctx) { return ((bus_node_t *)ctx)->t_us; }
 static fin_status_t node_drive(void *ctx, float vs, float vp) { return fin_plant_set_drive(&((bus_node_t *)ctx)->plant, vs, vp); }
 static fin_status_t node_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS]) { return fin_plant_read_adc(&((bus_node_t *)ctx)->plant, out); }
@@ -38,22 +40,9 @@ static fin_status_t node_can_write(void *ctx, const fin_port_can_frame_t *f)
 
 static void device_config(bus_node_t *n, fin_device_config_t *cfg)
 {
-    fin_device_config_default(cfg);
-    const fin_material_params_t *p = &n->mat.m;
-    const fin_sensor_params_t *s = &n->mat.s;
-    float v = (float)p->supply_v;
-    fin_pid_config_t ps = {(float)p->stroke_kp, (float)p->stroke_ki, (float)p->stroke_kd, (float)p->stroke_kff,
-                           0.001f, 0.002f, v, v};
-    fin_pid_config_t pp = {(float)p->pitch_kp, (float)p->pitch_ki, (float)p->pitch_kd, (float)p->pitch_kff,
-                           0.001f, 0.002f, v, v};
-    cfg->pid_stroke = ps;
-    cfg->pid_pitch = pp;
-    fin_scale_t pot = {(float)s->pot_zero_counts, (float)s->pot_deg_per_count};
-    fin_scale_t cur = {(float)s->current_zero_counts, (float)s->current_a_per_count};
-    cfg->calib.stroke_pot_deg = cfg->calib.pitch_pot_deg = pot;
-    cfg->calib.stroke_current_a = cfg->calib.pitch_current_a = cur;
-    snprintf(cfg->build_id, sizeof cfg->build_id, "%s", FIN_BUILD_ID);
-    snprintf(cfg->device_id, sizeof cfg->device_id, "n%02u-%.12s", (unsigned)(n->id % 100u), n->mat.name);
+    char id[32];
+    snprintf(id, sizeof id, "n%02u-%.12s", (unsigned)(n->id % 100u), n->mat.name);
+    (void)host_config_device(&n->mat, FIN_BUILD_ID, id, cfg);
 }
 
 int bus_node_init(bus_node_t *n, uint8_t id, const char *materials_dir, const char *material, uint64_t seed,
