@@ -60,17 +60,22 @@ def poll(ev: Evaluator, inc: Incumbents, mesh: np.ndarray, active: np.ndarray, d
 
 
 def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: float, mesh_min: float,
-                 max_iterations: int) -> None:
-    """Hooke & Jeeves (1961): coordinate-wise exploration, then a pattern move along the last success.
+                 max_iterations: int, prune: float = np.inf) -> None:
+    """Hooke & Jeeves (1961) from K starts per decision: coordinate-wise exploration, then a pattern move along
+    the last success; the mesh halves when an exploration around the base fails.
 
     Each exploratory coordinate's two candidates (for every active point) are one batch, so an exploration costs
-    n model calls; the pattern point costs one more.
+    n model calls and the pattern point one more (`analysis.inverse.hj` does the same walk in one batch).
+    Starts whose loss is more than `prune` (relative) above their decision's best start are dropped first.
+    A pattern move is not made in the last iteration (it would never be explored).
     """
     n = inc.kin.shape[-1]
     mesh = np.full(inc.loss.shape, float(mesh_init))
     base = Incumbents(inc.kin.copy(), inc.direction, inc.loss.copy(), inc.thrust.copy(), inc.power.copy())
     from_pattern = np.zeros(inc.loss.shape, bool)
-    for _ in range(max_iterations):
+    if np.isfinite(prune):
+        mesh[inc.loss > (1.0 + prune) * inc.loss.min(axis=1, keepdims=True) + 1e-12] = 0.0
+    for it in range(max_iterations):
         active = mesh >= mesh_min
         if not active.any():
             break
@@ -81,11 +86,13 @@ def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: f
         shrink = active & ~success & ~from_pattern
         mesh[shrink] *= 0.5
         _restore(inc, base, retreat)
+        from_pattern = np.zeros_like(success)
         if success.any():
             step = inc.kin[success] - base.kin[success]
             base.update(success, inc.kin[success], inc.loss[success], inc.thrust[success], inc.power[success])
-            _pattern_move(ev, inc, success, inc.kin[success] + step)
-        from_pattern = success
+            if it < max_iterations - 1:
+                from_pattern = success
+                _pattern_move(ev, inc, success, inc.kin[success] + step)
 
 
 def _restore(inc: Incumbents, base: Incumbents, mask: np.ndarray) -> None:

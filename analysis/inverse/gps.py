@@ -112,6 +112,70 @@ class GpsOutcome:
     model_calls: int
 
 
+@dataclass
+class Starts:
+    """The search points of B decisions, K per decision, flat over (decision, start) (P = B K rows): the current
+    gait, its twin, the table picks. Kinematics (P, 4), direction, loss (current gaits and twins +inf: not scored
+    yet), thrust, power (P,), and per point constants `const` (P, 13): signed inverse steps (4), the owner's
+    scaled current gait z0 (4), target, weights (3), the squared direction-switch term of L_K."""
+
+    kin: np.ndarray
+    direction: np.ndarray
+    loss: np.ndarray
+    thrust: np.ndarray
+    power: np.ndarray
+    const: np.ndarray
+    k: int
+
+    @classmethod
+    def build(cls, table: Table, current: np.ndarray, target: np.ndarray, weights: np.ndarray, steps: StepSizes,
+              objective: str, table_starts: int) -> Starts:
+        """Rank the table (the search step, no model call) and lay out the starts of every decision."""
+        bsz = len(target)
+        z0 = _signed_scaled(current, steps)
+        picks = table.rank(z0, target, weights, current[:, 4], steps, objective, table_starts)
+        k = 2 + picks.shape[1]
+        kin = np.empty((bsz, k, 4))
+        kin[:, :2] = current[:, None, :4]
+        kin[:, 2:] = table.gaits[picks, :4]
+        direction = np.empty((bsz, k))
+        direction[:, 0] = current[:, 4]
+        direction[:, 1] = 1.0 - current[:, 4]
+        direction[:, 2:] = table.gaits[picks, 4]
+        thrust = np.zeros((bsz, k))
+        power = np.zeros((bsz, k))
+        thrust[:, 2:] = table.thrust[picks]
+        power[:, 2:] = table.power[picks]
+        const = np.empty((bsz, k, 13))
+        const[..., 0:4] = 1.0 / steps.as_array()
+        const[..., 2] *= np.where(direction == BACKWARD, -1.0, 1.0)
+        const[..., 4:8] = z0[:, None]
+        const[..., 8] = target[:, None]
+        const[..., 9:12] = weights[:, None]
+        const[..., 12] = (steps.direction_switch * (direction != current[:, 4:5])) ** 2
+        # the table picks' exact (float64) losses; the current gaits and twins are scored in the first batch
+        loss = np.full((bsz, k), np.inf)
+        loss[:, 2:] = point_loss(objective, const[:, 2:], kin[:, 2:], thrust[:, 2:], power[:, 2:])
+        flat = (a.reshape(bsz * k, *a.shape[2:]) for a in (kin, direction, loss, thrust, power, const))
+        return cls(*flat, k=k)
+
+    def best(self, evaluations: int, calls: int) -> GpsOutcome:
+        """The lowest-loss point of each decision."""
+        bsz = len(self.loss) // self.k
+        flat = np.arange(bsz) * self.k + np.argmin(self.loss.reshape(bsz, self.k), axis=1)
+        return GpsOutcome(self.kin[flat], self.direction[flat], self.loss[flat], self.thrust[flat],
+                          self.power[flat], evaluations, calls)
+
+
+def point_loss(objective: str, const: np.ndarray, kin: np.ndarray, thrust: np.ndarray,
+               power: np.ndarray) -> np.ndarray:
+    """Eq. loss1 of points (..., 4) with their constants (..., 13) (Starts.const) and predictions (...)."""
+    z = kin * const[..., 0:4]
+    z -= const[..., 4:8]
+    l_k = np.sqrt(np.einsum("...k,...k->...", z, z) + const[..., 12])
+    return _loss(objective, const[..., 9], const[..., 10], const[..., 11], const[..., 8], thrust, power, l_k)
+
+
 def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray, weights: np.ndarray,
         steps: StepSizes, objective: str, table_starts: int, mesh_init: float, mesh_min: float, mesh_max: float,
         max_polls: int, prune: float = np.inf, prune_after: int = 2, levels: int = 1,
@@ -119,43 +183,9 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     """GPS for B decisions (current (B, 5) already feasible, target (B,), weights (B, 3))."""
     bsz = len(target)
     scale = steps.as_array()
-    inv = 1.0 / scale
-    z0 = _signed_scaled(current, steps)
-
-    # search step: rank the table (no model call), keep the best `table_starts` points of each direction
-    picks = table.rank(z0, target, weights, current[:, 4], steps, objective, table_starts)
-    k = 2 + picks.shape[1]
-
-    # points, flat over (decision, start): the current gait, its twin, the table picks
-    kin = np.empty((bsz, k, 4))
-    kin[:, :2] = current[:, None, :4]
-    kin[:, 2:] = table.gaits[picks, :4]
-    direction = np.empty((bsz, k))
-    direction[:, 0] = current[:, 4]
-    direction[:, 1] = 1.0 - current[:, 4]
-    direction[:, 2:] = table.gaits[picks, 4]
-    thrust = np.zeros((bsz, k))
-    power = np.zeros((bsz, k))
-    thrust[:, 2:] = table.thrust[picks]
-    power[:, 2:] = table.power[picks]
-    # per point constants, one gather per poll: signed inverse steps (4), owner's z0 (4), target, weights (3),
-    # the direction-switch term of L_K (squared)
-    const = np.empty((bsz, k, 13))
-    const[..., 0:4] = inv
-    const[..., 2] *= np.where(direction == BACKWARD, -1.0, 1.0)
-    const[..., 4:8] = z0[:, None]
-    const[..., 8] = target[:, None]
-    const[..., 9:12] = weights[:, None]
-    const[..., 12] = (steps.direction_switch * (direction != current[:, 4:5])) ** 2
-    # the table picks' exact (float64) losses; the current gaits and twins are scored in the first poll's batch
-    loss = np.full((bsz, k), np.inf)
-    c = const[:, 2:]
-    pz = kin[:, 2:] * c[..., 0:4] - c[..., 4:8]
-    loss[:, 2:] = _loss(objective, c[..., 9], c[..., 10], c[..., 11], c[..., 8], thrust[:, 2:], power[:, 2:],
-                        np.sqrt(np.einsum("ijk,ijk->ij", pz, pz) + c[..., 12]))
-    kin, direction, loss, thrust, power = (a.reshape(bsz * k, *a.shape[2:]) for a in
-                                           (kin, direction, loss, thrust, power))
-    const = const.reshape(bsz * k, 13)
+    pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
+    k = pts.k
+    kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     mesh = np.full(bsz * k, float(mesh_init))
     unscored = np.flatnonzero(np.arange(bsz * k) % k < 2)
     # `levels` mesh sizes polled together (mesh, mesh/2, ...): one batch does the work of that many failed polls
@@ -192,19 +222,12 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         calls += 1
         evaluations += n_eval
         if n_u:
-            cu = const[unscored]
-            zu = kin[unscored] * cu[:, 0:4] - cu[:, 4:8]
-            loss[unscored] = _loss(objective, cu[:, 9], cu[:, 10], cu[:, 11], cu[:, 8], t_all[:n_u], p_all[:n_u],
-                                   np.sqrt(np.einsum("ij,ij->i", zu, zu) + cu[:, 12]))
+            loss[unscored] = point_loss(objective, const[unscored], kin[unscored], t_all[:n_u], p_all[:n_u])
             thrust[unscored], power[unscored] = t_all[:n_u], p_all[:n_u]
             unscored = unscored[:0]
-        c = const[active][:, None, :]
-        zc = cand * c[..., 0:4]
-        zc -= c[..., 4:8]
-        lk = np.sqrt(np.einsum("ijk,ijk->ij", zc, zc) + c[..., 12])
         t_c = t_all[n_u:].reshape(n_a, nd)
         p_c = p_all[n_u:].reshape(n_a, nd)
-        lc = _loss(objective, c[..., 9], c[..., 10], c[..., 11], c[..., 8], t_c, p_c, lk)
+        lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
         best = np.argmin(lc, axis=1)
         r = np.arange(n_a)
         bl = lc[r, best]
@@ -219,10 +242,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         mesh[active] = np.where(better, np.minimum(2.0 * ma * level_of[best], mesh_max), ma * (0.5 ** levels))
         active = active[mesh[active] >= mesh_min]
 
-    loss2 = loss.reshape(bsz, k)
-    best = np.argmin(loss2, axis=1)
-    flat = np.arange(bsz) * k + best
-    return GpsOutcome(kin[flat], direction[flat], loss[flat], thrust[flat], power[flat], evaluations, calls)
+    return pts.best(evaluations, calls)
 
 
 def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

@@ -9,8 +9,9 @@ import numpy as np
 from analysis.fom import efficiency_loss, tip_speed
 from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo
 from analysis.inverse.forward import ForwardModel
-from analysis.inverse.gps import Table, gps
+from analysis.inverse.gps import GpsOutcome, Table, gps
 from analysis.inverse.gps import _signed_scaled as _signed_scaled_rows
+from analysis.inverse.hj import hooke_jeeves_stencil
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
 from analysis.inverse.problem import Evaluator, Problems
 from analysis.inverse.space import make_gaits, project
@@ -34,8 +35,13 @@ class SearchConfig:
     gps_prune_after: int = 1
     gps_levels: int = 3  # GPS: mesh sizes m, m/2, m/4 polled in the same batch (24 candidates per point)
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
-    hj_iterations: int = 3
+    hj_iterations: int = 2  # Hooke-Jeeves: at most this many explorations (docs/inverse.md: 2 vs 3)
+    hj_prune: float = 0.05  # Hooke-Jeeves: drop starts > 5 % worse than their decision's best start
     hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
+    #: Hooke-Jeeves exploratory move: 'stencil' (one call per iteration), 'sequential' (one per coordinate), or
+    #: 'auto': stencil unless the model's cost grows with the batch (the LSTM and CNN set `dedupe_batches`);
+    #: the stencil needs the table starts (hj_table_starts >= 1), else the sequential form runs
+    hj_exploration: str = "auto"
     mc_global: int = 0  # Monte Carlo: uniform feasible samples per start (0: the table starts replace them)
     mc_local: int = 16
     mc_rounds: int = 3
@@ -102,6 +108,8 @@ class Selector:
         self.model, self.algorithm, self.steps = model, algorithm, steps
         self.config = config or SearchConfig()
         c = self.config
+        if c.hj_exploration not in ("auto", "stencil", "sequential"):
+            raise ValueError(f"hj_exploration must be 'auto', 'stencil' or 'sequential', got {c.hj_exploration!r}")
         if algorithm == "gps" and (c.max_polls < 1 or c.gps_levels < 1 or c.table_starts < 1):
             raise ValueError(f"gps needs max_polls, gps_levels and table_starts >= 1 (the first poll scores the "
                              f"current gait), got {c.max_polls}, {c.gps_levels}, {c.table_starts}")
@@ -128,6 +136,8 @@ class Selector:
         problems = Problems(cur, np.asarray(target_n, float), np.atleast_2d(weights), self.steps, self.objective)
         if self.algorithm == "gps":
             return self._gps(problems)
+        if self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil" and self.table is not None:
+            return self._hj_stencil(problems)
         ev = Evaluator(self.model, problems)
         inc = self._starts(ev, problems)
         self._run(ev, inc, np.random.default_rng(seed))
@@ -140,6 +150,19 @@ class Selector:
                   np.asarray(problems.weights, float), self.steps, self.objective, c.table_starts, c.gps_mesh_init,
                   c.gps_mesh_min, c.mesh_max, c.max_polls, c.gps_prune, c.gps_prune_after, c.gps_levels,
                   c.gps_poll_current_first)
+        return self._outcome(problems, out)
+
+    def _hj_stencil(self, problems: Problems) -> BatchResult:
+        """Hooke-Jeeves with the one-batch exploratory move (analysis.inverse.hj)."""
+        c = self.config
+        out = hooke_jeeves_stencil(self.model, self.table, problems.current, problems.target,  # type: ignore[arg-type]
+                                   np.asarray(problems.weights, float), self.steps, self.objective,
+                                   c.hj_table_starts, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
+        return self._outcome(problems, out)
+
+    @staticmethod
+    def _outcome(problems: Problems, out: GpsOutcome) -> BatchResult:
+        """A BatchResult from the best point per decision of a latency-oriented search."""
         gait = make_gaits(out.kin, out.direction)
         l_eta = efficiency_loss(problems.target, out.thrust, out.power, tip_speed(gait[:, 1], gait[:, 0]))
         return BatchResult(gait, out.thrust, out.power, thrust_loss(problems.target, out.thrust),
@@ -172,11 +195,19 @@ class Selector:
                           np.concatenate([inc.thrust, t.thrust[picks]], axis=1),
                           np.concatenate([inc.power, t.power[picks]], axis=1))
 
+    @property
+    def hj_exploration(self) -> str:
+        """The Hooke-Jeeves exploration actually used ('auto' resolved for this model)."""
+        mode = self.config.hj_exploration
+        if mode == "auto":
+            return "sequential" if getattr(self.model, "dedupe_batches", False) else "stencil"
+        return mode
+
     def _run(self, ev: Evaluator, inc: Incumbents, rng: np.random.Generator) -> None:
         """Run the chosen algorithm from the starting points."""
         c, scale = self.config, self.steps.as_array()
         if self.algorithm == "hooke-jeeves":
-            hooke_jeeves(ev, inc, scale, c.mesh_init, c.mesh_min, c.hj_iterations)
+            hooke_jeeves(ev, inc, scale, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
         else:
             monte_carlo(ev, inc, scale, rng, c.mc_global, c.mc_local, c.mc_rounds, c.mc_radius, c.mc_shrink)
 

@@ -46,6 +46,34 @@ def project(kin: np.ndarray) -> np.ndarray:
     return out
 
 
+def project_stencil(centre: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """The 3^4 stencil around feasible centres (M, 4): candidates (M, 81, 4), row sum((o_j + 1) 3^j) for the
+    offsets o in {-1, 0, +1}^4 times `step` (M, 4), each coordinate's move made in column order with `project`
+    after it: the points a coordinate-by-coordinate walk (Hooke-Jeeves' exploration) reaches.
+
+    Closed form of those projections: the frequency moves first and the amplitudes are cut to its limits; each
+    amplitude then moves and is clipped to [0, its limit]; the offset is clipped to the box.
+    """
+    m = len(centre)
+    o = np.array([-1.0, 0.0, 1.0])
+    f = np.clip(centre[:, 0:1] + step[:, 0:1] * o, LOWER[0], UPPER[0])  # (M, o_0)
+    out = np.empty((m, 3, 3, 3, 3, 4))  # axes o_3, o_2, o_1, o_0
+    out[..., 0] = f[:, None, None, None, :]
+    out[..., 1] = _amplitude(centre[:, 1:2], step[:, 1:2] * o, stroke_limit(f), LOWER[1])[:, None, None, :, :]
+    out[..., 2] = _amplitude(centre[:, 2:3], step[:, 2:3] * o, pitch_limit(f), LOWER[2])[:, None, :, None, :]
+    out[..., 3] = np.clip(centre[:, 3:4] + step[:, 3:4] * o, LOWER[3], UPPER[3])[:, :, None, None, None]
+    return out.reshape(m, 81, 4)
+
+
+def _amplitude(a0: np.ndarray, moves: np.ndarray, limit: np.ndarray, low: float) -> np.ndarray:
+    """An amplitude (M, 1) cut to the limits (M, o_0) of the moved frequency, then moved (M, o_j) and clipped to
+    [low, limit]: (M, o_j, o_0)."""
+    a = np.minimum(a0, limit)[:, None, :] + moves[:, :, None]
+    np.maximum(a, low, out=a)
+    np.minimum(a, limit[:, None, :], out=a)
+    return a
+
+
 def feasible(gaits: np.ndarray) -> np.ndarray:
     """Whether each gait (N, 5) is inside the box, Eq. 1 and has direction 0 or 1."""
     g = np.atleast_2d(gaits)

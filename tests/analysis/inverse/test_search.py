@@ -155,3 +155,34 @@ def test_large_batches_are_deduplicated_for_expensive_models(analytic):
     b = Selector(expensive, "gps").select_batch(cases.current, target, cases.weights)
     assert b.loss == pytest.approx(a.loss, rel=1e-12)
     assert b.evaluations < a.evaluations
+
+
+def test_stencil_and_sequential_hooke_jeeves_choose_the_same_gaits(analytic):
+    from analysis.inverse import SearchConfig
+
+    cases = random_cases(12, 60)
+    counted = {}
+    gaits = {}
+    for mode in ("stencil", "sequential"):
+        counting = CountingModel(analytic)
+        sel = Selector(counting, "hooke-jeeves", config=SearchConfig(hj_exploration=mode, hj_iterations=3))
+        assert sel.hj_exploration == mode
+        counting.calls = 0
+        gaits[mode] = np.array([sel.select(cases.current[i], cases.target[i], Weights(*cases.weights[i])).gait
+                                for i in range(60)])
+        counted[mode] = counting.calls
+    assert np.allclose(gaits["stencil"], gaits["sequential"], rtol=0, atol=1e-9)
+    assert counted["stencil"] <= 60 * (1 + 3)  # starts + one call per iteration
+    assert counted["sequential"] > 2 * counted["stencil"]
+
+
+def test_hooke_jeeves_picks_its_exploration_by_the_model_cost(analytic):
+    from analysis.inverse import SearchConfig
+
+    class Expensive(CountingModel):
+        dedupe_batches = True  # the LSTM's flag: cost grows with the batch
+
+    assert Selector(analytic, "hooke-jeeves").hj_exploration == "stencil"
+    assert Selector(Expensive(analytic), "hooke-jeeves").hj_exploration == "sequential"
+    with pytest.raises(ValueError, match="hj_exploration"):
+        Selector(analytic, "hooke-jeeves", config=SearchConfig(hj_exploration="diagonal"))

@@ -1,10 +1,19 @@
-"""The feasible set: projection lands inside Eq. 1 and the box, the coarse table is feasible."""
+"""The feasible set: projection lands inside Eq. 1 and the box, the stencil projects as a coordinate walk would,
+the coarse table is feasible."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from analysis.inverse.space import coarse_table, feasible, make_gaits, project, sample_feasible
+from analysis.inverse.space import (
+    coarse_table,
+    feasible,
+    make_gaits,
+    project,
+    project_stencil,
+    sample_feasible,
+    stroke_limit,
+)
 
 
 def test_projection_always_lands_inside():
@@ -29,3 +38,23 @@ def test_coarse_table_is_feasible():
     table = coarse_table()
     assert len(table) == 6 * 8 * 8 * 4
     assert feasible(make_gaits(table, 1)).all()
+
+
+def test_the_stencil_is_the_coordinate_walk_projected_after_every_move():
+    rng = np.random.default_rng(2)
+    centre = sample_feasible(rng, 400)
+    centre[:100, 1] = stroke_limit(centre[:100, 0])  # on Eq. 1's stroke edge, where the projections interact
+    centre[100:150, 2] = 0.0
+    centre[150:200, 0] = 2.0
+    centre = project(centre)  # (2 Hz cut the amplitudes to its limits)
+    step = rng.uniform(0.05, 8.0, (400, 1)) * np.array([0.125, 10.0, 10.0, 22.5])
+    got = project_stencil(centre, step)
+    offsets = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T[:, ::-1]
+    assert ((offsets + 1) @ 3 ** np.arange(4) == np.arange(81)).all()  # row order: o_0 varies fastest
+    walk = np.repeat(centre[:, None], 81, axis=1)
+    for j in range(4):  # move coordinate j, then project, as the sequential exploration does
+        walk[..., j] += offsets[None, :, j] * step[:, None, j]
+        walk = project(walk)
+    assert np.array_equal(got, walk)
+    assert np.array_equal(got[:, 40], centre)
+    assert feasible(make_gaits(got.reshape(-1, 4), 0)).all()

@@ -1,0 +1,92 @@
+"""Hooke-Jeeves with its exploratory move evaluated as one stencil batch, written for latency (as gps.py is).
+
+The exploratory move of Hooke & Jeeves (1961) goes coordinate by coordinate: try +e_j and -e_j from the point
+reached so far, keep the better if it improves. Every point that walk could visit lies on the 3^n stencil
+{-1, 0, +1}^n around its start, so one batch scores all 81 (projected in the walk's order: `project_stencil`) and
+the walk is replayed on those losses: the same gaits as `algorithms.hooke_jeeves(exploration='sequential')`, in
+one model call per iteration instead of n + 1 (3^n / 2n = 10x the evaluations). The stencil's centre is in the
+batch, so a pattern point is scored without a call of its own. Worth it where a call's
+fixed cost dominates (the DNN: ~0.1 ms per call, ~1 us per gait); the LSTM, whose cost grows with the batch, keeps
+the sequential form (`SearchConfig.hj_exploration`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from analysis.inverse.forward import ForwardModel
+from analysis.inverse.gps import GpsOutcome, Starts, Table, point_loss
+from analysis.inverse.losses import StepSizes
+from analysis.inverse.space import project, project_stencil
+
+#: the 3^4 stencil: offsets in {-1, 0, +1} per coordinate; row index sum((o_j + 1) 3^j), so +-e_j is +-3^j away
+STENCIL = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T[:, ::-1].copy()
+CENTRE = 40
+
+
+def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray,
+                         weights: np.ndarray, steps: StepSizes, objective: str, table_starts: int,
+                         mesh_init: float, mesh_min: float, iterations: int, prune: float) -> GpsOutcome:
+    """Hooke-Jeeves for B decisions (current (B, 5) already feasible) from the current gait, its twin and the
+    table picks, with the rules of `algorithms.hooke_jeeves`: the current gaits and twins are scored (one small
+    call), starts more than `prune` (relative) worse than their decision's best are dropped, then each iteration
+    explores every remaining point (one stencil call); the mesh halves when an exploration around the base
+    fails, a failed pattern point retreats to its base, and the last iteration makes no pattern move."""
+    pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
+    kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
+    bsz, k, n_pts = len(target), pts.k, len(pts.loss)
+    todo = np.flatnonzero(np.arange(n_pts) % k < 2)  # the current gaits and twins
+    t, p = model.predict(np.column_stack([kin[todo], direction[todo]]))
+    calls, evaluations = 1, len(todo)
+    thrust[todo], power[todo] = np.asarray(t, float), np.asarray(p, float)
+    loss[todo] = point_loss(objective, const[todo], kin[todo], thrust[todo], power[todo])
+    mesh = np.full(n_pts, float(mesh_init))
+    if np.isfinite(prune):
+        mesh[loss > (1.0 + prune) * np.repeat(loss.reshape(bsz, k).min(axis=1), k) + 1e-12] = 0.0
+    scale = steps.as_array()
+    ns = len(STENCIL)
+    base_kin, base_loss, base_thrust, base_power = kin.copy(), loss.copy(), thrust.copy(), power.copy()
+    from_pattern = np.zeros(n_pts, bool)
+    for it in range(iterations):
+        active = np.flatnonzero(mesh >= mesh_min)
+        if len(active) == 0:
+            break
+        n_a = len(active)
+        cand = project_stencil(kin[active], mesh[active, None] * scale)  # (A, 81, 4)
+        gaits = np.empty((n_a * ns, 5))
+        gaits[:, :4] = cand.reshape(-1, 4)
+        gaits[:, 4] = np.repeat(direction[active], ns)
+        t_all, p_all = model.predict(gaits)
+        calls += 1
+        evaluations += len(gaits)
+        t_c = np.asarray(t_all, float).reshape(n_a, ns)
+        p_c = np.asarray(p_all, float).reshape(n_a, ns)
+        lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
+        rows = np.arange(n_a)
+        idx = np.full(n_a, CENTRE)
+        cur = lc[:, CENTRE].copy()  # the centre's loss (a pattern point is scored here)
+        for j in range(4):  # the sequential walk: best of +e_j / -e_j (ties to +), kept if it improves
+            stride = 3 ** j
+            lp, lm = lc[rows, idx + stride], lc[rows, idx - stride]
+            take_p = lp <= lm
+            lb = np.where(take_p, lp, lm)
+            better = lb < cur
+            idx = np.where(better, np.where(take_p, idx + stride, idx - stride), idx)
+            cur = np.where(better, lb, cur)
+        kin[active], loss[active] = cand[rows, idx], cur
+        thrust[active], power[active] = t_c[rows, idx], p_c[rows, idx]
+        ok = cur < base_loss[active]
+        success, failed = active[ok], active[~ok]
+        retreat = failed[from_pattern[failed]]
+        mesh[failed[~from_pattern[failed]]] *= 0.5
+        kin[retreat], loss[retreat], thrust[retreat], power[retreat] = (
+            base_kin[retreat], base_loss[retreat], base_thrust[retreat], base_power[retreat])
+        from_pattern[:] = False
+        if len(success):
+            step = kin[success] - base_kin[success]
+            base_kin[success], base_loss[success] = kin[success], loss[success]
+            base_thrust[success], base_power[success] = thrust[success], power[success]
+            if it < iterations - 1:  # the pattern point: the next stencil's centre scores it
+                from_pattern[success] = True
+                kin[success] = project(kin[success] + step)
+    return pts.best(evaluations, calls)
