@@ -44,9 +44,9 @@ def _selector(models: str, material: str, family: str, algorithm: str, steps: St
     single_thread_blas()  # one decision's small batches: extra BLAS threads only contend (docs/inverse.md)
     try:
         model = load_forward_model(models, material, family)
+        return model, Selector(model, algorithm, steps, objective=objective)  # (checks the model's predictions)
     except (RuntimeError, ValueError, OSError) as exc:
-        raise click.ClickException(str(exc)) from None
-    return model, Selector(model, algorithm, steps, objective=objective)
+        raise click.ClickException(f"{models} ({material}, {family}): {exc}") from None
 
 
 common = [

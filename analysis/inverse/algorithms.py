@@ -1,4 +1,5 @@
-"""The three searches (GPS, Hooke-Jeeves, Monte Carlo), vectorised over many decisions and several starts each."""
+"""Hooke-Jeeves with one batch per exploratory coordinate, over the generic evaluator (problem.Evaluator): the
+form for models whose cost grows with the batch, and the reference the stencil form (hj.py) is tested against."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.inverse.problem import Evaluator
-from analysis.inverse.space import BACKWARD, FORWARD, project, sample_feasible
+from analysis.inverse.space import BACKWARD, FORWARD, project
 
 
 @dataclass
@@ -109,33 +110,4 @@ def _pattern_move(ev: Evaluator, inc: Incumbents, mask: np.ndarray, target_kin: 
     inc.update(mask, kin, scored.loss, scored.thrust, scored.power)
 
 
-def monte_carlo(ev: Evaluator, inc: Incumbents, scale: np.ndarray, rng: np.random.Generator, n_global: int,
-                n_local: int, rounds: int, radius: float, shrink: float) -> None:
-    """Random search: n_global uniform feasible samples per point, then `rounds` Gaussian clouds of n_local around
-    the best so far, the radius (step-size units) shrinking by `shrink` each round. One batch per round."""
-    bsz, k = inc.loss.shape
-    owner = np.repeat(np.arange(bsz), k)
-    dirs = inc.direction.reshape(-1)
-    if n_global:
-        _take_best(ev, inc, owner, dirs, sample_feasible(rng, bsz * k * n_global).reshape(bsz * k, n_global, 4))
-    r = radius
-    for _ in range(rounds):
-        noise = rng.standard_normal((bsz * k, n_local, 4)) * r * scale
-        _take_best(ev, inc, owner, dirs, project(inc.kin.reshape(-1, 1, 4) + noise))
-        r *= shrink
-
-
-def _take_best(ev: Evaluator, inc: Incumbents, owner: np.ndarray, dirs: np.ndarray, cand: np.ndarray) -> None:
-    """Score candidate clouds (B*K, n, 4) in one batch and keep each point's best."""
-    n = cand.shape[1]
-    scored = ev(np.repeat(owner, n), cand.reshape(-1, 4), np.repeat(dirs, n))
-    loss = scored.loss.reshape(-1, n)
-    best = np.argmin(loss, axis=1)
-    rows = np.arange(len(best))
-    better = (loss[rows, best] < inc.loss.reshape(-1)).reshape(inc.loss.shape)
-    flat = (rows * n + best)[better.reshape(-1)]
-    inc.update(better, cand[rows, best][better.reshape(-1)], scored.loss[flat], scored.thrust[flat],
-               scored.power[flat])
-
-
-__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves", "monte_carlo"]
+__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves"]

@@ -46,8 +46,16 @@ class Table:
         parts = [model.predict(gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
         thrust = np.concatenate([np.asarray(t, float) for t, _ in parts])
         power = np.concatenate([np.asarray(p, float) for _, p in parts])
+        bad = ~(np.isfinite(thrust) & np.isfinite(power))
+        if bad.any():
+            g = gaits[np.argmax(bad)]
+            raise ValueError(f"the forward model predicts non-finite thrust or power for {int(bad.sum())} of the "
+                             f"search table's {len(gaits)} gaits (first: f {g[0]:.3g} Hz, stroke {g[1]:.3g} deg, "
+                             f"pitch {g[2]:.3g} deg, offset {g[3]:.3g} deg, direction {int(g[4])}); the model file "
+                             f"is broken: retrain it (finbench train) or load another")
         z = _signed_scaled(gaits, steps)
-        rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32)
+        # C order: the ranking's (B, 6) x (6, M) product runs ~6x slower on the F-ordered vstack (65 vs 10 us)
+        rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32, order="C")
         return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32))
 
     def rank(self, z0: np.ndarray, target: np.ndarray, weights: np.ndarray, current_dir: np.ndarray,
@@ -128,24 +136,28 @@ class Starts:
     k: int
 
     @classmethod
-    def build(cls, table: Table, current: np.ndarray, target: np.ndarray, weights: np.ndarray, steps: StepSizes,
-              objective: str, table_starts: int) -> Starts:
-        """Rank the table (the search step, no model call) and lay out the starts of every decision."""
+    def build(cls, table: Table | None, current: np.ndarray, target: np.ndarray, weights: np.ndarray,
+              steps: StepSizes, objective: str, table_starts: int) -> Starts:
+        """Rank the table (the search step, no model call) and lay out the starts of every decision; without a
+        table (or with table_starts 0) the starts are the current gait and its twin only."""
         bsz = len(target)
         z0 = _signed_scaled(current, steps)
-        picks = table.rank(z0, target, weights, current[:, 4], steps, objective, table_starts)
-        k = 2 + picks.shape[1]
+        k = 2
+        if table is not None and table_starts > 0:
+            picks = table.rank(z0, target, weights, current[:, 4], steps, objective, table_starts)
+            k += picks.shape[1]
         kin = np.empty((bsz, k, 4))
         kin[:, :2] = current[:, None, :4]
-        kin[:, 2:] = table.gaits[picks, :4]
         direction = np.empty((bsz, k))
         direction[:, 0] = current[:, 4]
         direction[:, 1] = 1.0 - current[:, 4]
-        direction[:, 2:] = table.gaits[picks, 4]
         thrust = np.zeros((bsz, k))
         power = np.zeros((bsz, k))
-        thrust[:, 2:] = table.thrust[picks]
-        power[:, 2:] = table.power[picks]
+        if k > 2:
+            kin[:, 2:] = table.gaits[picks, :4]  # type: ignore[union-attr]
+            direction[:, 2:] = table.gaits[picks, 4]  # type: ignore[union-attr]
+            thrust[:, 2:] = table.thrust[picks]  # type: ignore[union-attr]
+            power[:, 2:] = table.power[picks]  # type: ignore[union-attr]
         const = np.empty((bsz, k, 13))
         const[..., 0:4] = 1.0 / steps.as_array()
         const[..., 2] *= np.where(direction == BACKWARD, -1.0, 1.0)
@@ -272,4 +284,5 @@ def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: i
     out = w_t * np.abs(target - thrust)
     out += w_k * l_k
     out += w_p * power
+    out[np.isnan(out)] = np.inf  # a NaN prediction never wins a comparison or an argmin
     return out

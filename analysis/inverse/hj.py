@@ -22,6 +22,8 @@ from analysis.inverse.space import project, project_stencil
 #: the 3^4 stencil: offsets in {-1, 0, +1} per coordinate; row index sum((o_j + 1) 3^j), so +-e_j is +-3^j away
 STENCIL = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T[:, ::-1].copy()
 CENTRE = 40
+#: the walk's three options per coordinate j, as row offsets in the stencil: stay, +e_j, -e_j
+_WALK = [np.array([0, 3 ** j, -(3 ** j)]) for j in range(4)]
 
 
 def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray,
@@ -64,15 +66,11 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray,
         lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
         rows = np.arange(n_a)
         idx = np.full(n_a, CENTRE)
-        cur = lc[:, CENTRE].copy()  # the centre's loss (a pattern point is scored here)
-        for j in range(4):  # the sequential walk: best of +e_j / -e_j (ties to +), kept if it improves
-            stride = 3 ** j
-            lp, lm = lc[rows, idx + stride], lc[rows, idx - stride]
-            take_p = lp <= lm
-            lb = np.where(take_p, lp, lm)
-            better = lb < cur
-            idx = np.where(better, np.where(take_p, idx + stride, idx - stride), idx)
-            cur = np.where(better, lb, cur)
+        for moves in _WALK:  # the sequential walk, coordinate j: stay, +e_j, -e_j; the first minimum wins, so
+            # +e_j must beat the point strictly and wins a tie with -e_j (as the sequential poll decides)
+            options = idx[:, None] + moves
+            idx = options[rows, np.argmin(lc[rows[:, None], options], axis=1)]
+        cur = lc[rows, idx]
         kin[active], loss[active] = cand[rows, idx], cur
         thrust[active], power[active] = t_c[rows, idx], p_c[rows, idx]
         ok = cur < base_loss[active]

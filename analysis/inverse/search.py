@@ -7,12 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.fom import efficiency_loss, tip_speed
-from analysis.inverse.algorithms import Incumbents, hooke_jeeves, monte_carlo
+from analysis.inverse.algorithms import Incumbents, hooke_jeeves
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import GpsOutcome, Table, gps
 from analysis.inverse.gps import _signed_scaled as _signed_scaled_rows
 from analysis.inverse.hj import hooke_jeeves_stencil
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
+from analysis.inverse.mc import monte_carlo
 from analysis.inverse.problem import Evaluator, Problems
 from analysis.inverse.space import make_gaits, project
 
@@ -138,9 +139,11 @@ class Selector:
             return self._gps(problems)
         if self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil" and self.table is not None:
             return self._hj_stencil(problems)
+        if self.algorithm == "monte-carlo":
+            return self._monte_carlo(problems, np.random.default_rng(seed))
         ev = Evaluator(self.model, problems)
         inc = self._starts(ev, problems)
-        self._run(ev, inc, np.random.default_rng(seed))
+        self._hooke_jeeves_sequential(ev, inc)
         return _finish(problems, inc, ev)
 
     def _gps(self, problems: Problems) -> BatchResult:
@@ -158,6 +161,14 @@ class Selector:
         out = hooke_jeeves_stencil(self.model, self.table, problems.current, problems.target,  # type: ignore[arg-type]
                                    np.asarray(problems.weights, float), self.steps, self.objective,
                                    c.hj_table_starts, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
+        return self._outcome(problems, out)
+
+    def _monte_carlo(self, problems: Problems, rng: np.random.Generator) -> BatchResult:
+        """Monte Carlo (analysis.inverse.mc)."""
+        c = self.config
+        out = monte_carlo(self.model, self.table, problems.current, problems.target,
+                          np.asarray(problems.weights, float), self.steps, self.objective, c.mc_table_starts, rng,
+                          c.mc_global, c.mc_local, c.mc_rounds, c.mc_radius, c.mc_shrink)
         return self._outcome(problems, out)
 
     @staticmethod
@@ -203,13 +214,10 @@ class Selector:
             return "sequential" if getattr(self.model, "dedupe_batches", False) else "stencil"
         return mode
 
-    def _run(self, ev: Evaluator, inc: Incumbents, rng: np.random.Generator) -> None:
-        """Run the chosen algorithm from the starting points."""
-        c, scale = self.config, self.steps.as_array()
-        if self.algorithm == "hooke-jeeves":
-            hooke_jeeves(ev, inc, scale, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
-        else:
-            monte_carlo(ev, inc, scale, rng, c.mc_global, c.mc_local, c.mc_rounds, c.mc_radius, c.mc_shrink)
+    def _hooke_jeeves_sequential(self, ev: Evaluator, inc: Incumbents) -> None:
+        """Hooke-Jeeves with one batch per exploratory coordinate (analysis.inverse.algorithms)."""
+        c = self.config
+        hooke_jeeves(ev, inc, self.steps.as_array(), c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
 
 
 def _finish(problems: Problems, inc: Incumbents, ev: Evaluator) -> BatchResult:

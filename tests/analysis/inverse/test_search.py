@@ -186,3 +186,46 @@ def test_hooke_jeeves_picks_its_exploration_by_the_model_cost(analytic):
     assert Selector(Expensive(analytic), "hooke-jeeves").hj_exploration == "sequential"
     with pytest.raises(ValueError, match="hj_exploration"):
         Selector(analytic, "hooke-jeeves", config=SearchConfig(hj_exploration="diagonal"))
+
+
+def test_monte_carlo_without_the_table_searches_from_uniform_samples(analytic):
+    from analysis.inverse import SearchConfig
+
+    counting = CountingModel(analytic)
+    sel = Selector(counting, "monte-carlo", config=SearchConfig(mc_table_starts=0, mc_global=64, mc_rounds=4))
+    assert sel.table is None
+    counting.calls = 0
+    res = sel.select(CURRENT, 0.6, Weights(1.0, 0.0, 0.0), seed=3)
+    assert counting.calls == 5  # the uniform phase (current gait and twin scored in it) + 4 rounds
+    assert abs(res.thrust_n - 0.6) < 0.02
+    assert feasible(res.gait[None]).all()
+
+
+class _Holes:
+    """The analytic model with NaN predictions above 1.5 Hz (a broken model file)."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def predict(self, gaits):
+        t, p = self.model.predict(gaits)
+        hole = np.asarray(gaits)[:, 0] > 1.5
+        return np.where(hole, np.nan, t), np.where(hole, np.nan, p)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_a_model_that_predicts_nan_is_refused_with_the_fix(algorithm, analytic):
+    with pytest.raises(ValueError, match=r"non-finite thrust or power for \d+ of .* retrain"):
+        Selector(_Holes(analytic), algorithm)
+
+
+@pytest.mark.parametrize("algorithm", ["hooke-jeeves", "monte-carlo"])
+def test_without_the_table_a_nan_prediction_is_never_chosen(algorithm, analytic):
+    from analysis.inverse import SearchConfig
+
+    cfg = SearchConfig(hj_table_starts=0, mc_table_starts=0, mc_global=64)
+    sel = Selector(_Holes(analytic), algorithm, config=cfg)
+    assert sel.table is None
+    res = sel.select(np.array([1.4, 30.0, 20.0, 0.0, 0.0]), 2.0, Weights(1.0, 0.0, 0.0), seed=1)
+    assert np.isfinite(res.loss) and np.isfinite(res.thrust_n)
+    assert res.gait[0] <= 1.5
