@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.inverse.problem import Evaluator
-from analysis.inverse.space import BACKWARD, FORWARD, project
+from analysis.inverse.space import project
 
 
 @dataclass
@@ -74,8 +74,9 @@ def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: f
     mesh = np.full(inc.loss.shape, float(mesh_init))
     base = Incumbents(inc.kin.copy(), inc.direction, inc.loss.copy(), inc.thrust.copy(), inc.power.copy())
     from_pattern = np.zeros(inc.loss.shape, bool)
-    if np.isfinite(prune):
-        mesh[inc.loss > (1.0 + prune) * inc.loss.min(axis=1, keepdims=True) + 1e-12] = 0.0
+    if np.isfinite(prune):  # relative to |best|: a model's negative power can make the best loss negative
+        best = inc.loss.min(axis=1, keepdims=True)
+        mesh[inc.loss > best + prune * np.abs(best) + 1e-12] = 0.0
     for it in range(max_iterations):
         active = mesh >= mesh_min
         if not active.any():
@@ -110,4 +111,4 @@ def _pattern_move(ev: Evaluator, inc: Incumbents, mask: np.ndarray, target_kin: 
     inc.update(mask, kin, scored.loss, scored.thrust, scored.power)
 
 
-__all__ = ["BACKWARD", "FORWARD", "Incumbents", "hooke_jeeves"]
+__all__ = ["Incumbents", "hooke_jeeves"]

@@ -214,7 +214,8 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     for it in range(max_polls):
         if it >= prune_after and np.isfinite(prune) and len(active):
             dec_best = loss.reshape(bsz, k).min(axis=1)
-            active = active[loss[active] <= (1.0 + prune) * dec_best[active // k] + 1e-9]
+            best = dec_best[active // k]  # relative to |best|: a negative best loss (negative power) keeps all
+            active = active[loss[active] <= best + prune * np.abs(best) + 1e-9]
         if len(active) == 0:
             break
         cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, nd, 4)
@@ -284,5 +285,5 @@ def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: i
     out = w_t * np.abs(target - thrust)
     out += w_k * l_k
     out += w_p * power
-    out[np.isnan(out)] = np.inf  # a NaN prediction never wins a comparison or an argmin
+    out[~np.isfinite(out)] = np.inf  # a NaN or infinite prediction never wins a comparison or an argmin
     return out

@@ -26,14 +26,15 @@ CENTRE = 40
 _WALK = [np.array([0, 3 ** j, -(3 ** j)]) for j in range(4)]
 
 
-def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarray,
+def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.ndarray, target: np.ndarray,
                          weights: np.ndarray, steps: StepSizes, objective: str, table_starts: int,
                          mesh_init: float, mesh_min: float, iterations: int, prune: float) -> GpsOutcome:
     """Hooke-Jeeves for B decisions (current (B, 5) already feasible) from the current gait, its twin and the
-    table picks, with the rules of `algorithms.hooke_jeeves`: the current gaits and twins are scored (one small
-    call), starts more than `prune` (relative) worse than their decision's best are dropped, then each iteration
-    explores every remaining point (one stencil call); the mesh halves when an exploration around the base
-    fails, a failed pattern point retreats to its base, and the last iteration makes no pattern move."""
+    table picks (none without a table), with the rules of `algorithms.hooke_jeeves`: the current gaits and twins
+    are scored (one small call), starts more than `prune` (relative) worse than their decision's best are
+    dropped, then each iteration explores every remaining point (one stencil call); the mesh halves when an
+    exploration around the base fails, a failed pattern point retreats to its base, and the last iteration makes
+    no pattern move."""
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     bsz, k, n_pts = len(target), pts.k, len(pts.loss)
@@ -43,10 +44,11 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray,
     thrust[todo], power[todo] = np.asarray(t, float), np.asarray(p, float)
     loss[todo] = point_loss(objective, const[todo], kin[todo], thrust[todo], power[todo])
     mesh = np.full(n_pts, float(mesh_init))
-    if np.isfinite(prune):
-        mesh[loss > (1.0 + prune) * np.repeat(loss.reshape(bsz, k).min(axis=1), k) + 1e-12] = 0.0
+    if np.isfinite(prune):  # relative to |best|: a model's negative power can make the best loss negative
+        best = np.repeat(loss.reshape(bsz, k).min(axis=1), k)
+        mesh[loss > best + prune * np.abs(best) + 1e-12] = 0.0
     scale = steps.as_array()
-    ns = len(STENCIL)
+    ns = len(STENCIL)  # 81
     base_kin, base_loss, base_thrust, base_power = kin.copy(), loss.copy(), thrust.copy(), power.copy()
     from_pattern = np.zeros(n_pts, bool)
     for it in range(iterations):
@@ -64,6 +66,10 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table, current: np.ndarray,
         t_c = np.asarray(t_all, float).reshape(n_a, ns)
         p_c = np.asarray(p_all, float).reshape(n_a, ns)
         lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
+        # a centre that is its base keeps the base's loss (as the sequential walk compares against it), so a
+        # model whose last bits depend on the batch cannot make staying put look like a success
+        at_base = ~from_pattern[active]
+        lc[at_base, CENTRE] = base_loss[active[at_base]]
         rows = np.arange(n_a)
         idx = np.full(n_a, CENTRE)
         for moves in _WALK:  # the sequential walk, coordinate j: stay, +e_j, -e_j; the first minimum wins, so

@@ -24,9 +24,9 @@ ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
 class SearchConfig:
     """Algorithm parameters (docs/inverse.md explains each). Mesh sizes are in step-size units (L_K units)."""
 
-    mesh_init: float = 0.25  # Hooke-Jeeves: initial mesh
+    mesh_init: float = 0.25  # Hooke-Jeeves: initial mesh (it only shrinks)
     mesh_min: float = 0.05  # Hooke-Jeeves: stop below this mesh
-    mesh_max: float = 4.0  # GPS and HJ: largest mesh after expansions
+    mesh_max: float = 4.0  # GPS: largest mesh after expansions
     max_polls: int = 4  # GPS: at most this many polls (model calls) per decision
     table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)  # GPS search-step table: f, stroke, pitch, offset
     table_starts: int = 1  # GPS: best table points per direction taken as starts
@@ -40,8 +40,7 @@ class SearchConfig:
     hj_prune: float = 0.05  # Hooke-Jeeves: drop starts > 5 % worse than their decision's best start
     hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
     #: Hooke-Jeeves exploratory move: 'stencil' (one call per iteration), 'sequential' (one per coordinate), or
-    #: 'auto': stencil unless the model's cost grows with the batch (the LSTM and CNN set `dedupe_batches`);
-    #: the stencil needs the table starts (hj_table_starts >= 1), else the sequential form runs
+    #: 'auto': stencil unless the model's cost grows with the batch (the LSTM and CNN set `dedupe_batches`)
     hj_exploration: str = "auto"
     mc_global: int = 0  # Monte Carlo: uniform feasible samples per start (0: the table starts replace them)
     mc_local: int = 16
@@ -137,7 +136,7 @@ class Selector:
         problems = Problems(cur, np.asarray(target_n, float), np.atleast_2d(weights), self.steps, self.objective)
         if self.algorithm == "gps":
             return self._gps(problems)
-        if self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil" and self.table is not None:
+        if self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil":
             return self._hj_stencil(problems)
         if self.algorithm == "monte-carlo":
             return self._monte_carlo(problems, np.random.default_rng(seed))
@@ -158,7 +157,7 @@ class Selector:
     def _hj_stencil(self, problems: Problems) -> BatchResult:
         """Hooke-Jeeves with the one-batch exploratory move (analysis.inverse.hj)."""
         c = self.config
-        out = hooke_jeeves_stencil(self.model, self.table, problems.current, problems.target,  # type: ignore[arg-type]
+        out = hooke_jeeves_stencil(self.model, self.table, problems.current, problems.target,
                                    np.asarray(problems.weights, float), self.steps, self.objective,
                                    c.hj_table_starts, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
         return self._outcome(problems, out)

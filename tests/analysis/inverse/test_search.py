@@ -172,8 +172,40 @@ def test_stencil_and_sequential_hooke_jeeves_choose_the_same_gaits(analytic):
                                 for i in range(60)])
         counted[mode] = counting.calls
     assert np.allclose(gaits["stencil"], gaits["sequential"], rtol=0, atol=1e-9)
-    assert counted["stencil"] <= 60 * (1 + 3)  # starts + one call per iteration
+    assert counted["stencil"] == 60 * (1 + 3)  # the starts, then one call per iteration (all three run)
     assert counted["sequential"] > 2 * counted["stencil"]
+
+
+@pytest.mark.parametrize("objective", ["thrust", "eta"])
+def test_both_hooke_jeeves_forms_agree_on_batches(objective, analytic):
+    from analysis.inverse import SearchConfig
+
+    cases = random_cases(13, 40)
+    out = [Selector(analytic, "hooke-jeeves", objective=objective,
+                    config=SearchConfig(hj_exploration=mode, hj_iterations=4, hj_table_starts=ts))
+           .select_batch(cases.current, cases.target, cases.weights).gait
+           for ts in (1, 0) for mode in ("stencil", "sequential")]
+    assert np.allclose(out[0], out[1], rtol=0, atol=1e-9)  # with the table starts
+    assert np.allclose(out[2], out[3], rtol=0, atol=1e-9)  # without
+
+
+def test_pruning_keeps_searching_when_the_best_loss_is_negative(analytic):
+    from analysis.inverse import SearchConfig
+
+    class NegativePower:
+        """Predicts 1 W less than the analytic model (some DNNs predict negative power for idle gaits)."""
+
+        def predict(self, gaits):
+            t, p = analytic.predict(gaits)
+            return t, p - 1.0
+
+    no_pruning = SearchConfig(hj_prune=np.inf, gps_prune=np.inf)
+    for algorithm in ALGORITHMS:
+        res = Selector(NegativePower(), algorithm).select(CURRENT, 0.6, Weights(0.9, 0.0, 0.1))
+        ref = Selector(NegativePower(), algorithm, config=no_pruning).select(CURRENT, 0.6, Weights(0.9, 0.0, 0.1))
+        assert res.loss < 0.0, algorithm
+        assert res.model_calls > 1, algorithm  # the starts were not all pruned away
+        assert res.loss <= ref.loss + 1e-9, algorithm
 
 
 def test_hooke_jeeves_picks_its_exploration_by_the_model_cost(analytic):
@@ -219,13 +251,36 @@ def test_a_model_that_predicts_nan_is_refused_with_the_fix(algorithm, analytic):
         Selector(_Holes(analytic), algorithm)
 
 
-@pytest.mark.parametrize("algorithm", ["hooke-jeeves", "monte-carlo"])
-def test_without_the_table_a_nan_prediction_is_never_chosen(algorithm, analytic):
+class _Far(_Holes):
+    """The same holes with absurd but finite predictions: their losses are huge, as NaN's +inf should be."""
+
+    def predict(self, gaits):
+        t, p = self.model.predict(gaits)
+        hole = np.asarray(gaits)[:, 0] > 1.5
+        return np.where(hole, 1e6, t), np.where(hole, 1e6, p)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS[1:])
+def test_without_the_table_a_nan_prediction_scores_as_infinitely_bad(algorithm, analytic):
     from analysis.inverse import SearchConfig
 
     cfg = SearchConfig(hj_table_starts=0, mc_table_starts=0, mc_global=64)
-    sel = Selector(_Holes(analytic), algorithm, config=cfg)
-    assert sel.table is None
-    res = sel.select(np.array([1.4, 30.0, 20.0, 0.0, 0.0]), 2.0, Weights(1.0, 0.0, 0.0), seed=1)
-    assert np.isfinite(res.loss) and np.isfinite(res.thrust_n)
-    assert res.gait[0] <= 1.5
+    start = np.array([1.4, 30.0, 20.0, 0.0, 0.0])
+    res = {}
+    for name, model in (("holes", _Holes(analytic)), ("far", _Far(analytic))):
+        sel = Selector(model, algorithm, config=cfg)
+        assert sel.table is None
+        res[name] = sel.select(start, 2.0, Weights(1.0, 0.0, 0.0), seed=1)
+    assert np.isfinite(res["holes"].loss) and res["holes"].gait[0] <= 1.5
+    assert res["holes"].gait == pytest.approx(res["far"].gait, abs=1e-12)
+    assert res["holes"].loss == pytest.approx(res["far"].loss, rel=1e-12)
+
+
+def test_non_finite_predictions_score_plus_infinity():
+    from analysis.inverse.gps import point_loss
+
+    const = np.zeros((3, 13))
+    const[:, 9] = const[:, 11] = 0.5  # w_T, w_P
+    loss = point_loss("thrust", const, np.zeros((3, 4)), np.array([np.nan, 0.2, 0.1]),
+                      np.array([1.0, -np.inf, 1.0]))
+    assert loss[0] == np.inf and loss[1] == np.inf and np.isfinite(loss[2])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from analysis.inverse.hj import STENCIL
 from analysis.inverse.space import (
     coarse_table,
     feasible,
@@ -49,7 +50,7 @@ def test_the_stencil_is_the_coordinate_walk_projected_after_every_move():
     centre = project(centre)  # (2 Hz cut the amplitudes to its limits)
     step = rng.uniform(0.05, 8.0, (400, 1)) * np.array([0.125, 10.0, 10.0, 22.5])
     got = project_stencil(centre, step)
-    offsets = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 4, indexing="ij")).reshape(4, -1).T[:, ::-1]
+    offsets = STENCIL
     assert ((offsets + 1) @ 3 ** np.arange(4) == np.arange(81)).all()  # row order: o_0 varies fastest
     walk = np.repeat(centre[:, None], 81, axis=1)
     for j in range(4):  # move coordinate j, then project, as the sequential exploration does
