@@ -108,10 +108,17 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
 @click.option("--weights", default="0.8,0,0.2", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="closed_loop_out", show_default=True)
+@click.option("--record/--no-record", default=True, show_default=True,
+              help="with --device: record the link into OUT/device.mcap (replay it with --device replay://...)")
 @_common
 def closed_loop(plant_models: str | None, device: str | None, models: str, mission: str, cycles: int, weights: str,
-                seed: int, out_dir: str, material: str, family: str, algorithm: str, steps: str) -> None:
-    """Fly a mission: controller -> inverse -> plant (a forward model or a device) -> vehicle, per flap cycle."""
+                seed: int, out_dir: str, record: bool, material: str, family: str, algorithm: str,
+                steps: str) -> None:
+    """Fly a mission: controller -> inverse -> plant (a forward model or a device) -> vehicle, per flap cycle.
+
+    With --device the run is hardware in the loop and, unless --no-record, the device link is recorded into
+    OUT/device.mcap (finbench view/status/replay read it).
+    """
     from analysis.closed_loop.controller import Mission
     from analysis.closed_loop.loop import ModelPlant, run_closed_loop, summary
     from analysis.closed_loop.plots import plot_run
@@ -122,10 +129,10 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     w = _parse(Weights, weights)
     _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps))  # type: ignore[arg-type]
     from bench.device import DeviceError
+    from bench.transport import TransportError
 
     if device is not None:
         from analysis.closed_loop.device_plant import DevicePlant
-        from bench.transport import TransportError
 
         try:
             plant = DevicePlant.open(device)
@@ -142,17 +149,33 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     lo, hi = reachable_thrust(sel.model)
     gains = ControllerGains(max_thrust_n=hi, min_thrust_n=lo)
     click.echo(f"requests limited to the selector's reachable thrust {lo:+.3f} .. {hi:+.3f} N")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    recorder = None
+    if device is not None and record:
+        from analysis.closed_loop.recording import LoopRecorder
+
+        spec = {"mission": mission, "cycles": cycles, "weights": weights, "seed": seed, "models": models,
+                "material": material, "family": family, "algorithm": algorithm, "steps": steps}
+        recorder = LoopRecorder(out, plant, device, spec)  # type: ignore[arg-type]
+
+    def on_cycle(r: object) -> None:
+        if recorder is not None:
+            recorder.cycle(r)  # type: ignore[arg-type]
+        bar.update()
+
     try:
         with tqdm(total=cycles, unit="cycle", desc="closed loop") as bar:
             records = run_closed_loop(m, sel, plant, w, cycles,  # type: ignore[arg-type]
-                                      gains=gains, seed=seed, on_cycle=lambda r: bar.update())
-    except DeviceError as exc:
-        raise click.ClickException(f"--device {device}: {exc}") from None
+                                      gains=gains, seed=seed, on_cycle=on_cycle)
+    except (DeviceError, TransportError) as exc:
+        kept = f"; what it recorded is in {recorder.recorder.final}" if recorder is not None else ""
+        raise click.ClickException(f"--device {device}: {exc}{kept}") from None
     finally:
         if device is not None:
             plant.close()  # type: ignore[union-attr]
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+        if recorder is not None:
+            recorder.finish()
     if device is not None:  # the device side of each cycle: device cycle index, samples, hold cycles, SIM_TRUTH
         rows = [c.as_dict() for c in plant.cycles]  # type: ignore[union-attr]
         with (out / "device_cycles.csv").open("w", newline="") as fh:
@@ -168,7 +191,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     plot_run(records, m, out)  # type: ignore[arg-type]
     for k, v in s.items():
         click.echo(f"{k:32s} {v:.4f}")
-    extra = ", device_cycles.csv" if device is not None else ""
+    extra = (", device_cycles.csv" if device is not None else "") + (", device.mcap" if recorder is not None else "")
     click.echo(f"wrote {out}/cycles.csv, summary.json, trajectory.png, losses.png{extra}")
 
 

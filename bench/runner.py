@@ -14,7 +14,7 @@ from bench import __version__
 from bench import journal as jn
 from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
-from bench.device import Device, DeviceError, DeviceLost, Received
+from bench.device import ALL_CHANNELS, Device, DeviceError, DeviceLost, Received
 from bench.recorder import Finished, GaitRecorder, fault_names
 from bench.transport import Link, TransportError
 from protocol.messages import (
@@ -36,7 +36,6 @@ from protocol.messages import (
     TareResult,
 )
 
-ALL_CHANNELS = 0xFF
 FAULT_EVENTS = {EventKind.FAULT, EventKind.ESTOP, EventKind.WATCHDOG_TRIP}
 REPLY_TIMEOUT_S = 5.0  #: wall seconds for an ACK / INFO / STATUS before the link counts as lost
 STALL_S = 5.0  #: wall seconds without any sample before the link counts as lost

@@ -24,10 +24,12 @@ import numpy as np
 
 from analysis.units import channel_constants
 from bench.calibration import Calibration, nominal
-from bench.device import Device, DeviceError, DeviceLost, NackError, Received
+from bench.device import ALL_CHANNELS, Device, DeviceError, DeviceLost, NackError, Received
+from bench.transport import TransportError
 from protocol.messages import (
     LIMITS,
     Ack,
+    Configure,
     Direction,
     Event,
     EventKind,
@@ -122,8 +124,23 @@ class DevicePlant:
 
     @classmethod
     def open(cls, url: str, **kwargs: Any) -> DevicePlant:
-        """Opens the device a URL names (sim://MATERIAL, a serial port...) and says HELLO."""
-        return cls(Device.open(url), **kwargs)
+        """Opens the device a URL names (sim://MATERIAL, a serial port, replay://...), says HELLO and CONFIGUREs
+        it with the rates its INFO gives (the session start of `finbench run`, so a recording of it replays)."""
+        plant = cls(Device.open(url), **kwargs)
+        try:
+            plant.configure()
+        except BaseException:
+            plant.device.close()
+            raise
+        return plant
+
+    def configure(self) -> None:
+        """CONFIGURE every channel at the INFO's sample rate, block size and watchdog (the firmware's defaults)."""
+        info = self.device.info
+        if info is None:
+            raise DeviceError("no INFO from the device (HELLO unanswered): cannot configure it")
+        self._command(Configure(sample_rate_hz=info.sample_rate_hz, channels=ALL_CHANNELS,
+                                block_samples=info.block_samples, watchdog_ms=info.watchdog_ms))
 
     # ------------------------------------------------------------------ frames
 
@@ -230,7 +247,7 @@ class DevicePlant:
                     m = self._next().message
                     if isinstance(m, Event) and m.kind in (EventKind.STOPPED, EventKind.GAIT_DONE):
                         break
-        except DeviceError:
+        except (DeviceError, TransportError):  # closing after a failure: the link may be gone already
             pass
         finally:
             self.device.close()

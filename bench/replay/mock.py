@@ -16,6 +16,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from bench.campaign import CampaignError, parse
+from bench.device import ALL_CHANNELS
 from bench.replay.script import Chunk, Command, Script
 from protocol.framing import Frame, FrameDecoder, encode_frame
 from protocol.messages import (
@@ -38,7 +39,6 @@ from protocol.messages import (
     Stop,
 )
 
-ALL_CHANNELS = 0xFF
 #: INFO before CONFIGURE where the recording does not say (the firmware defaults, firmware/README.md)
 DEFAULT_INFO = {"sample_rate_hz": 1000, "control_rate_hz": 1000, "block_samples": 40, "watchdog_ms": 250}
 
@@ -129,8 +129,7 @@ class ReplayMock:
                 raise ReplayRefused(
                     f"replay://{self.script.source}: the host configures {msg.sample_rate_hz} Hz, blocks of "
                     f"{msg.block_samples}, watchdog {msg.watchdog_ms} ms, channels {msg.channels:#x}; the recording "
-                    f"was made with {want[0]} Hz, {want[1]}, {want[2]} ms, {want[3]:#x}: run the campaign it was "
-                    "recorded with (its campaign.toml)", f)
+                    f"was made with {want[0]} Hz, {want[1]}, {want[2]} ms, {want[3]:#x}: {self._rerun()}", f)
             ack = encode_frame(Ack.TYPE, self._take_seq(), Ack(command=f.type, command_seq=f.seq).encode())
             self.replies.append(ack + self._preroll(0))
             self.phase = "stream" if self.script.chunks else "end"
@@ -177,7 +176,7 @@ class ReplayMock:
         if self.matched >= len(cmds):
             what = gait_label(f.message) if isinstance(f.message, SetGait) else f.name
             return (f"{src}: the host asks for {what} after the recording's last gait ({len(gaits)} served: "
-                    f"{self.script.describe_gaits()}); replay the campaign the recording holds")
+                    f"{self.script.describe_gaits()}); {self._rerun()}")
         expected = cmds[self.matched]
         gait = gaits[expected.gait]
         if isinstance(f.message, SetGait):
@@ -186,11 +185,19 @@ class ReplayMock:
             if holders:
                 return (f"{src}: the host asks for gait {asked} ({holders[0]}) but the recording's next gait is "
                         f"{gait.gait_id}; a replay serves its gaits only in recorded order "
-                        f"({self.script.describe_gaits()})")
+                        f"({self.script.describe_gaits()}); {self._rerun()}")
             return (f"{src}: the host asks for gait {asked}, which is not in the recording (next there: "
-                    f"{gait.gait_id}; it holds {self.script.describe_gaits()})")
+                    f"{gait.gait_id}; it holds {self.script.describe_gaits()}); {self._rerun()}")
         return (f"{src}: the host sent {f.name} where the recording of gait {gait.gait_id} has {expected.name}; "
-                "run the campaign the recording was made with (its campaign.toml)")
+                f"{self._rerun()}")
+
+    def _rerun(self) -> str:
+        """The fix for a host that does not do what the recording's host did."""
+        if self.script.metadata.get("kind") == "closed-loop":
+            return ("fly the closed loop it was recorded with (the mission, cycles, models, weights, algorithm and "
+                    "seed in its 'closed_loop' metadata: finbench status or the MCAP's metadata show them)")
+        return ("run the campaign it was recorded with (rest_s, settle_s, tare policy and cycles must match its "
+                "campaign.toml)")
 
     def blocked_on(self) -> str | None:
         """When the stream waits for a host command: a line naming the command, the gait and the recording."""
@@ -201,8 +208,7 @@ class ReplayMock:
             return None
         c = self.script.commands[self.matched]
         return (f"replay://{self.script.source}: the host did not send {c.name}, which the recording of gait "
-                f"{self.script.gaits[c.gait].gait_id} has next; run the campaign it was recorded with (rest_s, "
-                "settle_s, tare policy and cycles must match its campaign.toml)")
+                f"{self.script.gaits[c.gait].gait_id} has next; {self._rerun()}")
 
     # ---------------------------------------------------------------- device -> host
 

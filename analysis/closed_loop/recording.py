@@ -1,0 +1,60 @@
+"""The MCAP recording of a closed loop on a device: every byte of the link, its frames, the gait of every cycle.
+
+One file, OUT/device.mcap, written as the campaign recorder writes a gait (bench.recorder.GaitRecorder: a hidden
+partial name, small chunks, fsync, rename when finished), so `finbench view`, `status` and `replay` read it, and
+`finbench closed-loop --device replay://OUT/device.mcap` flies the same run again against the recording (the same
+models, mission and seed choose the same gaits, and the mock answers each SET_GAIT as the device did).
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+from typing import Any
+
+from analysis.closed_loop.device_plant import DevicePlant
+from analysis.closed_loop.loop import CycleRecord
+from bench import __version__
+from bench.device import Received
+from bench.recorder import Finished, GaitRecorder
+from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR
+
+RECORDING_ID = "device"  #: OUT/device.mcap
+
+
+class LoopRecorder:
+    """Records a DevicePlant's link from now on (tap and frame hook); `cycle` adds each loop cycle's gait."""
+
+    def __init__(self, out_dir: str | Path, plant: DevicePlant, device_url: str, spec: dict[str, Any]) -> None:
+        info = plant.device.info
+        metadata = {
+            "kind": "closed-loop", "gait_id": RECORDING_ID, "closed_loop": spec, "device_url": device_url,
+            "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
+            "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
+            "device_info": info.to_dict() if info else {}, "calibration": plant.calibration,
+            "sample_rate_hz": str(info.sample_rate_hz) if info else "", "software_version": __version__,
+            "host": socket.gethostname(), "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        self.recorder = GaitRecorder(out_dir, RECORDING_ID, metadata, log_time_ns=time.time_ns())
+        self.plant = plant
+        plant.device.tap = self.recorder.raw
+        plant.on_frame = self._frame
+
+    def _frame(self, r: Received) -> None:
+        self.recorder.frame(r.message, time.time_ns())
+
+    def cycle(self, r: CycleRecord) -> None:
+        """The gait the selector chose for loop cycle r.cycle (on /fin/gait, as a campaign records its gaits)."""
+        gait = {"frequency_hz": r.frequency_hz, "stroke_amplitude_deg": r.stroke_amplitude_deg,
+                "pitch_amplitude_deg": r.pitch_amplitude_deg, "stroke_pitch_offset_deg": r.stroke_pitch_offset_deg,
+                "direction": "backward" if r.direction else "forward"}
+        self.recorder.gait({"index": r.cycle, "gait_id": f"cycle-{r.cycle:05d}", "gait": gait,
+                            "requested": gait, "attainable": True, "policy": "closed-loop", "action": "selected"},
+                           1, time.time_ns())
+
+    def finish(self) -> Finished:
+        """Stop recording and publish the file (also after a device fault: what was recorded is kept)."""
+        self.plant.device.tap = None
+        self.plant.on_frame = None
+        return self.recorder.finish()
