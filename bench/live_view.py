@@ -93,7 +93,9 @@ class LiveView:
 def send(rr: Any, rows: np.ndarray, t_us: np.ndarray, cal: Calibration,
          tare: tuple[float, float, float] | None = None) -> None:
     """One send_columns call per plotted series."""
-    times = rr.TimeColumn("device_time", duration=t_us.astype(np.float64) * 1e-6)
+    # whole nanoseconds: float seconds would put 7 ms at 6.999999 ms on the viewer's axis
+    t_ns = np.round(np.asarray(t_us, np.float64) * 1e3).astype("timedelta64[ns]")
+    times = rr.TimeColumn("device_time", duration=t_ns)
     for path, values in series(rows, cal, tare).items():
         rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
 
@@ -126,7 +128,7 @@ def view_recording(path: Path, save: Path | None = None) -> Path | None:
     t_us = rec.sample_index.astype(np.float64) * period
     send(rr, rows, t_us, cal, tare)
     for e in rec.messages.get("/fin/events", []):
-        rr.set_time("device_time", duration=e.device_time_us * 1e-6)
+        rr.set_time("device_time", duration=np.timedelta64(int(e.device_time_us), "us"))
         rr.log("events", rr.TextLog(f"{e.kind} cycle {e.cycle}"))
     rr.disconnect()
     return out

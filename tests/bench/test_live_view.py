@@ -41,6 +41,24 @@ def test_view_saves_an_rrd_without_a_display(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     data = out.read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 10_000
+    # read it back as a viewer would: every series, one row per sample, in units, on the device-time axis
+    from rerun.chunk import RrdReader
+
+    from bench import recording
+
+    chunks = {c.entity_path: c for c in RrdReader(out).stream().to_chunks()}
+    rec = recording.read(done.path, with_raw=False)
+    tare = rec.messages["/fin/tare"][-1]
+    expected = series(rec.samples.astype(SAMPLE_DTYPE), nominal(), (tare.offset_x, tare.offset_y, tare.offset_z))
+    assert {f"/{k}" for k in expected} | {"/events"} <= set(chunks)
+    for name in ("force/thrust", "stroke/measured", "power"):
+        batch = chunks[f"/{name}"].to_record_batch()
+        values = np.array([v[0] for v in batch.column("Scalars:scalars").to_pylist()])
+        assert np.allclose(values, expected[name], rtol=1e-6, atol=1e-9), name
+        t_ns = batch.column("device_time").cast("int64").to_numpy()
+        assert len(t_ns) == 30 * 20 and np.all(np.diff(t_ns) == 1_000_000)  # 1 kHz, one row per sample
+    events = chunks["/events"].to_record_batch()
+    assert "GAIT_STARTED cycle 0" in str(events.to_pylist())
 
 
 def test_view_of_a_damaged_file_is_one_clear_line(tmp_path: Path) -> None:
