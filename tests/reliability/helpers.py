@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -95,3 +96,66 @@ def done_checksums(out: Path) -> dict[str, str]:
             assert sha256_of(out / e.file) == e.sha256, e.gait_id
             sums[e.gait_id] = e.sha256
     return sums
+
+
+def rss_mib(pid: int) -> float | None:
+    """Resident set size of a process (MiB), None once it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def run_sampling_rss(cmd: list[str], cwd: Path, period_s: float = 0.5) -> tuple[
+        subprocess.CompletedProcess[str], float, dict[str, list[tuple[float, float]]]]:
+    """Run `cmd` (a `finbench run`), sampling the RSS of it and of its fin-sim child every `period_s` until it
+    exits: (its exit status and output, wall seconds, {"runner (python)" | "fin-sim": [(seconds, MiB), ...]}).
+    Output goes to files in `cwd` (a pipe nobody reads would stall a long run once its buffer fills)."""
+    with open(cwd / "run.stdout", "w+") as out, open(cwd / "run.stderr", "w+") as err:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=out, stderr=err, text=True)
+        wall, series = _sample(proc, period_s)
+        out.seek(0)
+        err.seek(0)
+        return subprocess.CompletedProcess(cmd, proc.returncode, out.read(), err.read()), wall, series
+
+
+def _sample(proc: subprocess.Popen[str], period_s: float) -> tuple[float, dict[str, list[tuple[float, float]]]]:
+    t0 = time.monotonic()
+    series: dict[str, list[tuple[float, float]]] = {"runner (python)": [], "fin-sim": []}
+    for _ in range(int(55 * 3600 / period_s)):  # bounded: at most ~55 h of sampling
+        if proc.poll() is not None:
+            break
+        now = time.monotonic() - t0
+        runner = rss_mib(proc.pid)
+        if runner is not None:
+            series["runner (python)"].append((now, runner))
+            for c in _children(proc.pid):
+                try:
+                    is_sim = b"fin-sim" in Path(f"/proc/{c}/cmdline").read_bytes()
+                except OSError:
+                    continue
+                rss = rss_mib(c) if is_sim else None
+                if rss is not None:
+                    series["fin-sim"].append((now, rss))
+        time.sleep(period_s)
+    proc.wait(timeout=60)
+    return time.monotonic() - t0, series
+
+
+def rss_trend(points: list[tuple[float, float]], wall_s: float, sim_s: float) -> dict[str, float]:
+    """Peak, slope per simulated hour and growth of an RSS series after its first fifth (the warm-up)."""
+    t = np.array([p[0] for p in points]) / wall_s * sim_s / 3600.0  # simulated hours
+    rss = np.array([p[1] for p in points])
+    steady = t >= t[-1] / 5
+    return {"peak_mib": float(rss.max()), "slope_mib_per_h": float(np.polyfit(t[steady], rss[steady], 1)[0]),
+            "growth_mib": float(rss[-1] - rss[steady][0])}
