@@ -98,6 +98,10 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
     click.echo(f"search    {algorithm}: {ms:.2f} ms, {res.evaluations} gaits in {res.model_calls} model calls")
 
 
+#: what `closed-loop` writes into OUT (a second run into the same OUT is refused)
+RUN_FILES = ("cycles.csv", "summary.json", "trajectory.png", "losses.png", "device_cycles.csv", "device.mcap")
+
+
 @click.command("closed-loop")
 @click.option("--plant", "plant_models", default=None, help=f"forward models as the plant: {_MODELS_HELP}")
 @click.option("--device", default=None, help="device URL (sim://MATERIAL, a replay or a serial port)")
@@ -122,6 +126,11 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     from analysis.closed_loop.controller import Mission
     from analysis.closed_loop.loop import ModelPlant, run_closed_loop, summary
     from analysis.closed_loop.plots import plot_run
+
+    held = [name for name in RUN_FILES if (Path(out_dir) / name).exists()]
+    if held:
+        raise click.ClickException(f"{out_dir} already holds a closed-loop run ({', '.join(held)}); give another "
+                                   "--out or move that one away (nothing was overwritten)")
 
     if (plant_models is None) == (device is None):
         raise click.UsageError("give exactly one of --plant MODELS or --device URL")

@@ -63,3 +63,22 @@ def test_a_stop_mission_uses_backward_gaits():
     records = run_closed_loop(mission, Selector(model, "gps"), ModelPlant(model), Weights(0.9, 0.0, 0.1), 120)
     assert any(r.direction == 1 for r in records)
     assert abs(records[-1].position_m) < 0.3
+
+
+def test_the_cli_refuses_to_fly_into_a_run_it_would_overwrite(tmp_path):
+    import hashlib
+
+    from click.testing import CliRunner
+
+    from bench.cli import main
+
+    args = ["closed-loop", "--plant", "analytic", "--cycles", "5", "--out", str(tmp_path / "run")]
+    first = CliRunner().invoke(main, args)
+    assert first.exit_code == 0, first.output
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "run").iterdir()}
+    assert "cycles.csv" in before
+    again = CliRunner().invoke(main, [*args[:-1], str(tmp_path / "run"), "--cycles", "7"])
+    assert again.exit_code != 0
+    assert "already holds a closed-loop run" in again.output and "cycles.csv" in again.output
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "run").iterdir()}
+    assert after == before
