@@ -94,14 +94,20 @@ def _by_index(state: jn.JournalState) -> list[jn.GaitEntry]:
     return sorted(state.gaits.values(), key=lambda e: e.index)
 
 
-def test_ctrl_c_then_finish_completes_the_gait_and_stops(tmp_path: Path) -> None:
+def _ctrl_c_answered(tmp_path: Path, answer: str) -> tuple[Run, jn.JournalState]:
+    """Ctrl-C during gait 1, the question answered; the runner must exit 3 (stopped by the operator)."""
     run = Run(tmp_path)
     run.wait_running(1)
     run.signal(signal.SIGINT)
     run.read_until(QUESTION)
-    run.answer("f")
+    run.answer(answer)
     state = run.finish()
     assert run.proc.returncode == 3, run.stderr.decode()[-2000:]
+    return run, state
+
+
+def test_ctrl_c_then_finish_completes_the_gait_and_stops(tmp_path: Path) -> None:
+    run, state = _ctrl_c_answered(tmp_path, "f")
     gaits = _by_index(state)
     assert [e.state for e in gaits[:2]] == ["done", "done"]  # the interrupted gait ran to its end
     assert all(e.state == "pending" for e in gaits[2:])
@@ -111,14 +117,8 @@ def test_ctrl_c_then_finish_completes_the_gait_and_stops(tmp_path: Path) -> None
     assert not list(run.out.glob(".*.partial"))
 
 
-def test_ctrl_c_then_stop_now_drops_the_gait_and_resume_runs_it(tmp_path: Path) -> None:
-    run = Run(tmp_path)
-    run.wait_running(1)
-    run.signal(signal.SIGINT)
-    run.read_until(QUESTION)
-    run.answer("s")
-    state = run.finish()
-    assert run.proc.returncode == 3, run.stderr.decode()[-2000:]
+def test_ctrl_c_then_stop_now_leaves_the_gait_pending_for_resume(tmp_path: Path) -> None:
+    run, state = _ctrl_c_answered(tmp_path, "s")
     gaits = _by_index(state)
     assert gaits[0].state == "done" and gaits[1].state == "pending"
     assert "interrupted by the operator" in gaits[1].reason
