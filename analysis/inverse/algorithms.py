@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.inverse.gps import dropped_starts
 from analysis.inverse.problem import Evaluator
 from analysis.inverse.space import project
 
@@ -61,22 +62,21 @@ def poll(ev: Evaluator, inc: Incumbents, mesh: np.ndarray, active: np.ndarray, d
 
 
 def hooke_jeeves(ev: Evaluator, inc: Incumbents, scale: np.ndarray, mesh_init: float, mesh_min: float,
-                 max_iterations: int, prune: float = np.inf) -> None:
+                 max_iterations: int, prune: float = np.inf, keep: int = 4) -> None:
     """Hooke & Jeeves (1961) from K starts per decision: coordinate-wise exploration, then a pattern move along
     the last success; the mesh halves when an exploration around the base fails.
 
     Each exploratory coordinate's two candidates (for every active point) are one batch, so an exploration costs
     n model calls and the pattern point one more (`analysis.inverse.hj` does the same walk in one batch).
-    Starts whose loss is more than `prune` (relative) above their decision's best start are dropped first.
+    Starts whose loss is more than `prune` (relative) above their decision's best start, and all but the `keep`
+    best, are dropped first (gps.dropped_starts).
     A pattern move is not made in the last iteration (it would never be explored).
     """
     n = inc.kin.shape[-1]
     mesh = np.full(inc.loss.shape, float(mesh_init))
     base = Incumbents(inc.kin.copy(), inc.direction, inc.loss.copy(), inc.thrust.copy(), inc.power.copy())
     from_pattern = np.zeros(inc.loss.shape, bool)
-    if np.isfinite(prune):  # relative to |best|: a model's negative power can make the best loss negative
-        best = inc.loss.min(axis=1, keepdims=True)
-        mesh[inc.loss > best + prune * np.abs(best) + 1e-12] = 0.0
+    mesh[dropped_starts(inc.loss, prune, keep)] = 0.0
     for it in range(max_iterations):
         active = mesh >= mesh_min
         if not active.any():

@@ -179,6 +179,19 @@ class Starts:
                           self.power[flat], evaluations, calls)
 
 
+def dropped_starts(loss: np.ndarray, prune: float, keep: int) -> np.ndarray:
+    """Which starts (B, K losses) a search drops before exploring: those more than `prune` (relative to |best|:
+    a model's negative power can make the best loss negative) worse than their decision's best, and all but the
+    `keep` best of each decision (ties: the earlier start)."""
+    best = loss.min(axis=1, keepdims=True)
+    out = loss > best + prune * np.abs(best) + 1e-12 if np.isfinite(prune) else np.zeros(loss.shape, bool)
+    if keep < loss.shape[1]:
+        rank = np.empty(loss.shape, np.int64)
+        np.put_along_axis(rank, np.argsort(loss, axis=1, kind="stable"), np.arange(loss.shape[1])[None], axis=1)
+        out |= rank >= keep
+    return out
+
+
 def point_loss(objective: str, const: np.ndarray, kin: np.ndarray, thrust: np.ndarray,
                power: np.ndarray) -> np.ndarray:
     """Eq. loss1 of points (..., 4) with their constants (..., 13) (Starts.const) and predictions (...)."""

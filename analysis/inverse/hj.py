@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from analysis.inverse.forward import ForwardModel
-from analysis.inverse.gps import GpsOutcome, Starts, Table, point_loss
+from analysis.inverse.gps import GpsOutcome, Starts, Table, dropped_starts, point_loss
 from analysis.inverse.losses import StepSizes
 from analysis.inverse.space import project, project_stencil
 
@@ -28,13 +28,14 @@ _WALK = [np.array([0, 3 ** j, -(3 ** j)]) for j in range(4)]
 
 def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.ndarray, target: np.ndarray,
                          weights: np.ndarray, steps: StepSizes, objective: str, table_starts: int,
-                         mesh_init: float, mesh_min: float, iterations: int, prune: float) -> GpsOutcome:
+                         mesh_init: float, mesh_min: float, iterations: int, prune: float,
+                         keep: int = 4) -> GpsOutcome:
     """Hooke-Jeeves for B decisions (current (B, 5) already feasible) from the current gait, its twin and the
     table picks (none without a table), with the rules of `algorithms.hooke_jeeves`: the current gaits and twins
-    are scored (one small call), starts more than `prune` (relative) worse than their decision's best are
-    dropped, then each iteration explores every remaining point (one stencil call); the mesh halves when an
-    exploration around the base fails, a failed pattern point retreats to its base, and the last iteration makes
-    no pattern move."""
+    are scored (one small call); starts more than `prune` (relative) worse than their decision's best, and all
+    but the `keep` best, are dropped; then each iteration explores every remaining point (one stencil call); the
+    mesh halves when an exploration around the base fails, a failed pattern point retreats to its base, and the
+    last iteration makes no pattern move."""
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     bsz, k, n_pts = len(target), pts.k, len(pts.loss)
@@ -44,9 +45,7 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.n
     thrust[todo], power[todo] = np.asarray(t, float), np.asarray(p, float)
     loss[todo] = point_loss(objective, const[todo], kin[todo], thrust[todo], power[todo])
     mesh = np.full(n_pts, float(mesh_init))
-    if np.isfinite(prune):  # relative to |best|: a model's negative power can make the best loss negative
-        best = np.repeat(loss.reshape(bsz, k).min(axis=1), k)
-        mesh[loss > best + prune * np.abs(best) + 1e-12] = 0.0
+    mesh[dropped_starts(loss.reshape(bsz, k), prune, keep).ravel()] = 0.0
     scale = steps.as_array()
     ns = len(STENCIL)  # 81
     base_kin, base_loss, base_thrust, base_power = kin.copy(), loss.copy(), thrust.copy(), power.copy()

@@ -38,6 +38,7 @@ class SearchConfig:
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
     hj_iterations: int = 2  # Hooke-Jeeves: at most this many explorations (docs/inverse.md: 2 vs 3)
     hj_prune: float = 0.05  # Hooke-Jeeves: drop starts > 5 % worse than their decision's best start
+    hj_keep: int = 2  # Hooke-Jeeves: explore at most this many starts per decision (the best; bounds the batch)
     hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
     #: Hooke-Jeeves exploratory move: 'stencil' (one call per iteration), 'sequential' (one per coordinate), or
     #: 'auto': stencil unless the model's cost grows with the batch (the LSTM and CNN set `dedupe_batches`)
@@ -159,7 +160,8 @@ class Selector:
         c = self.config
         out = hooke_jeeves_stencil(self.model, self.table, problems.current, problems.target,
                                    np.asarray(problems.weights, float), self.steps, self.objective,
-                                   c.hj_table_starts, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
+                                   c.hj_table_starts, c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune,
+                                   c.hj_keep)
         return self._outcome(problems, out)
 
     def _monte_carlo(self, problems: Problems, rng: np.random.Generator) -> BatchResult:
@@ -216,7 +218,8 @@ class Selector:
     def _hooke_jeeves_sequential(self, ev: Evaluator, inc: Incumbents) -> None:
         """Hooke-Jeeves with one batch per exploratory coordinate (analysis.inverse.algorithms)."""
         c = self.config
-        hooke_jeeves(ev, inc, self.steps.as_array(), c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune)
+        hooke_jeeves(ev, inc, self.steps.as_array(), c.mesh_init, c.mesh_min, c.hj_iterations, c.hj_prune,
+                     c.hj_keep)
 
 
 def _finish(problems: Problems, inc: Incumbents, ev: Evaluator) -> BatchResult:

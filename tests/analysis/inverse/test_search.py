@@ -284,3 +284,16 @@ def test_non_finite_predictions_score_plus_infinity():
     loss = point_loss("thrust", const, np.zeros((3, 4)), np.array([np.nan, 0.2, 0.1]),
                       np.array([1.0, -np.inf, 1.0]))
     assert loss[0] == np.inf and loss[1] == np.inf and np.isfinite(loss[2])
+
+
+def test_dropped_starts_by_relative_loss_and_by_count():
+    from analysis.inverse.gps import dropped_starts
+
+    loss = np.array([[1.0, 1.04, 1.2, 1.01],    # 5 %: 1.2 dropped; keep 2: 1.04 dropped too
+                     [-1.0, -0.97, -0.5, 2.0],  # negative best: -0.97 is within 5 % of |-1|, -0.5 is not
+                     [0.3, 0.3, 0.3, 0.3]])     # ties: the earlier starts are kept
+    assert dropped_starts(loss, 0.05, 4).tolist() == [[False, False, True, False], [False, False, True, True],
+                                                       [False] * 4]
+    assert dropped_starts(loss, 0.05, 2).tolist() == [[False, True, True, False], [False, False, True, True],
+                                                       [False, False, True, True]]
+    assert not dropped_starts(loss, np.inf, 4).any()
