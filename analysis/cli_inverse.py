@@ -87,6 +87,10 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
            "predicted_thrust_n": res.thrust_n, "predicted_power_w": res.power_w, "loss_thrust_n": res.loss_thrust,
            "loss_kinematic": res.loss_kinematic, "loss_power_w": res.loss_power, "loss": res.loss,
            "evaluations": res.evaluations, "model_calls": res.model_calls, "search_ms": ms, "algorithm": algorithm}
+    if res.power_w < 0:
+        click.echo(f"warning: the {family} model predicts negative power ({res.power_w:.3f} W) for this gait: it "
+                   "extrapolates here and the power term rewards that; prefer a better-fitting family "
+                   "(`finbench evaluate` compares them)", err=True)
     if as_json:
         click.echo(json.dumps(out))
         return

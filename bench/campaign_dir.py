@@ -17,7 +17,7 @@ from bench import journal as jn
 from bench.device import DeviceError, DeviceLost
 from bench.recorder import final_name, sha256_of
 from bench.runner import UI, Context, DeviceFaulted, Runner
-from bench.transport import Link
+from bench.transport import Link, check_url
 from bench.transport.base import TransportError
 
 CAMPAIGN_COPY = "campaign.toml"
@@ -80,6 +80,7 @@ def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui:
         raise SetupError(f"{out_dir} already holds a campaign; `finbench resume {out_dir}` continues it, or "
                          "choose a new --out directory")
     check_material(c, c.device)
+    check_url(c.device)  # a recording or a port that is not there: refused before OUT_DIR is made
     calibration = load_calibration(c, now, ui)
     checklist(c, yes, confirm)
     steps = cp.plan(c)

@@ -1,4 +1,4 @@
-"""`finbench status DIR`: a summary table of a campaign directory's journal."""
+"""`finbench status DIR | FILE.mcap`: a campaign directory's journal in a table, or what one recording holds."""
 
 from __future__ import annotations
 
@@ -10,10 +10,16 @@ from bench import journal as jn
 
 
 @click.command()
-@click.argument("directory", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.argument("directory", type=click.Path(exists=True, path_type=Path))
 @click.option("--all", "show_all", is_flag=True, help="List every gait, not only those not done.")
 def status(directory: Path, show_all: bool) -> None:
-    """Summarise the campaign in DIRECTORY: counts per state, then the gaits that are not done."""
+    """Summarise the campaign in DIRECTORY: counts per state, then the gaits that are not done.
+
+    Given one .mcap recording instead (a gait, or a closed loop's device.mcap): what it was made with and holds.
+    """
+    if directory.is_file():
+        _recording(directory)
+        return
     try:
         state = jn.read(directory)
     except jn.JournalError as exc:
@@ -36,3 +42,31 @@ def status(directory: Path, show_all: bool) -> None:
             click.echo(f"{e.gait_id:40} {e.state:8} {e.attempts:>5}  {e.reason or e.file}")
     if state.complete:
         click.echo("all gaits done")
+
+
+def _recording(path: Path) -> None:
+    """One recording: its kind, device, settings (the campaign gait or the closed loop's), samples and channels."""
+    import json
+
+    from analysis.recordings import RecordingError, read_recording
+
+    try:
+        rec = read_recording(path)
+    except RecordingError as exc:
+        raise click.ClickException(str(exc)) from None
+    meta = rec.metadata
+    kind = meta.get("kind", "campaign gait")
+    click.echo(f"{path}: {kind} recording {meta.get('gait_id', '')}, device {meta.get('device_url', '?')} "
+               f"({meta.get('firmware_build_id', '?')}), software {meta.get('software_version', '?')}, "
+               f"started {meta.get('start_time', '?')}")
+    if kind == "closed-loop":
+        spec = json.loads(meta.get("closed_loop", "{}"))
+        click.echo("closed loop: " + "  ".join(f"--{k} {v}" for k, v in spec.items()))
+    elif rec.gait:
+        g = rec.gait
+        click.echo(f"gait: {g.get('frequency_hz')} Hz, stroke {g.get('stroke_amplitude_deg')} deg, pitch "
+                   f"{g.get('pitch_amplitude_deg')} deg, offset {g.get('stroke_pitch_offset_deg')} deg, "
+                   f"{g.get('direction', 'forward')}")
+    seconds = len(rec.index) / float(meta.get("sample_rate_hz") or 1000)
+    click.echo(f"samples: {len(rec.index)} ({seconds:.1f} s of device time); channels: "
+               + ", ".join(f"{k} {v}" for k, v in sorted(rec.message_counts.items()) if v))

@@ -186,6 +186,11 @@ class ReplayMock:
                 return (f"{src}: the host asks for gait {asked} ({holders[0]}) but the recording's next gait is "
                         f"{gait.gait_id}; a replay serves its gaits only in recorded order "
                         f"({self.script.describe_gaits()}); {self._rerun()}")
+            if self.script.metadata.get("kind") == "closed-loop":  # one file: say which command, not which file
+                want = SetGait.decode(expected.payload) if expected.type == SetGait.TYPE else None
+                nxt = gait_label(want) if want is not None else expected.name
+                return (f"{src}: the host asks for gait {asked} where the recorded loop has {nxt} (command "
+                        f"{self.matched + 1} of {len(cmds)}); {self._rerun()}")
             return (f"{src}: the host asks for gait {asked}, which is not in the recording (next there: "
                     f"{gait.gait_id}; it holds {self.script.describe_gaits()}); {self._rerun()}")
         return (f"{src}: the host sent {f.name} where the recording of gait {gait.gait_id} has {expected.name}; "
@@ -194,8 +199,8 @@ class ReplayMock:
     def _rerun(self) -> str:
         """The fix for a host that does not do what the recording's host did."""
         if self.script.metadata.get("kind") == "closed-loop":
-            return ("fly the closed loop it was recorded with (the mission, cycles, models, weights, algorithm and "
-                    "seed in its 'closed_loop' metadata: finbench status or the MCAP's metadata show them)")
+            return (f"fly the closed loop it was recorded with (`finbench status {self.script.source}` shows its "
+                    "mission, cycles, models, weights, algorithm and seed)")
         return ("run the campaign it was recorded with (rest_s, settle_s, tare policy and cycles must match its "
                 "campaign.toml)")
 

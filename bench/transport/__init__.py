@@ -5,7 +5,9 @@ URLs (DESIGN rule 4):
   sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pty          (sim.py)
   replay://RECORDING                                                 a recording as the device (replay.py)
   can://INTERFACE/CHANNEL?node=N                                     the controller over CAN    (can.py)
-Each scheme module defines `open_url(url) -> Link`; it is imported only when its scheme is used.
+Each scheme module defines `open_url(url) -> Link` and may define `check_url(url)` (what can be checked before a
+run creates anything: the URL's form, a recording's or a port's existence); it is imported only when its scheme is
+used.
 """
 
 from __future__ import annotations
@@ -33,13 +35,24 @@ SCHEME_MODULES = {
 SCHEMES = ("serial path", "sim://", "replay://", "can://")
 
 __all__ = [
-    "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "fin_sim_path", "open_link",
+    "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "fin_sim_path", "open_link",
     "parse_sim_url", "sim_materials", "wait_closed",
 ]
 
 
+def check_url(url: str) -> None:
+    """Checks a device URL without opening it (a one-line TransportError naming the problem and the fix)."""
+    check = getattr(_scheme_module(url), "check_url", None)
+    if check is not None:
+        check(url)
+
+
 def open_link(url: str) -> Link:
     """Opens the byte link a device URL names; a one-line TransportError for an unknown or unavailable scheme."""
+    return _scheme_module(url).open_url(url)
+
+
+def _scheme_module(url: str):  # type: ignore[no-untyped-def]
     scheme = urlsplit(url).scheme if "://" in url else ""
     module_name = SCHEME_MODULES.get(scheme)
     if module_name is None:
@@ -50,4 +63,4 @@ def open_link(url: str) -> Link:
         if exc.name != module_name:
             raise
         raise TransportError(f"{scheme}:// is not available in this build: {url}") from None
-    return module.open_url(url)
+    return module

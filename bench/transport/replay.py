@@ -15,7 +15,7 @@ from pathlib import Path
 from urllib.parse import parse_qsl, urlsplit
 
 from bench.replay.mock import ReplayMock, ReplayRefused
-from bench.replay.script import ScriptError, load
+from bench.replay.script import ScriptError, load, recording_paths
 from bench.transport.base import TransportError
 
 REPLAY_OPTIONS = ("speed", "stall_s")
@@ -134,6 +134,15 @@ def recorded_material(url: str) -> str | None:
         return read_recording(recording_paths(path)[0], topics=()).metadata.get("material")
     except (ScriptError, jn.JournalError, ValueError, OSError):
         return None
+
+
+def check_url(url: str) -> None:
+    """The URL's options and that its path is a recording a replay can serve (no file is read yet)."""
+    path, _, _ = parse_replay_url(url)
+    try:
+        recording_paths(path)
+    except ScriptError as exc:
+        raise TransportError(str(exc)) from None
 
 
 def open_url(url: str) -> ReplayLink:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import serial
 
 from bench.transport.base import TransportError
@@ -37,6 +39,13 @@ class SerialLink:
 
     def close(self) -> None:
         self._ser.close()
+
+
+def check_url(url: str) -> None:
+    """A plain device path must exist (pyserial URLs such as loop:// or socket:// are checked when opened)."""
+    if "://" not in url and url.startswith("/") and not Path(url).exists():
+        raise TransportError(f"no serial port {url}: is the fin controller plugged in and powered? "
+                             "`finbench ports` lists the ports there are")
 
 
 def open_url(url: str) -> SerialLink:

@@ -106,6 +106,12 @@ def parse_sim_faults(url: str) -> FaultSpec:
     return parse_fault_options(faults, url, seed)
 
 
+def check_url(url: str) -> None:
+    """The material and the options of a sim:// URL."""
+    parse_sim_url(url)
+    parse_sim_faults(url)
+
+
 def open_url(url: str) -> Link:
     """Launch fin-sim for a sim:// URL and open its pseudo-terminal (through the fault link if faults are asked)."""
     material, options = parse_sim_url(url)

@@ -297,3 +297,22 @@ def test_dropped_starts_by_relative_loss_and_by_count():
     assert dropped_starts(loss, 0.05, 2).tolist() == [[False, True, True, False], [False, False, True, True],
                                                        [False, False, True, True]]
     assert not dropped_starts(loss, np.inf, 4).any()
+
+
+def test_the_cli_warns_when_the_chosen_gait_has_negative_predicted_power(monkeypatch, analytic):
+    from click.testing import CliRunner
+
+    import analysis.inverse.forward as forward
+    from bench.cli import main
+
+    class NegativePower:
+        def predict(self, gaits):
+            t, p = analytic.predict(gaits)
+            return t, p - 1.0
+
+    monkeypatch.setattr(forward, "load_forward_model", lambda spec, material, family: NegativePower())
+    res = CliRunner().invoke(main, ["inverse", "analytic", "--current", "1.25,30,20,0", "--target", "0.1",
+                                    "--weights", "0,0,1", "--family", "linear", "--json"])
+    assert res.exit_code == 0, res.output
+    assert "warning: the linear model predicts negative power" in res.stderr
+    assert '"predicted_power_w": -0.9' in res.stdout
