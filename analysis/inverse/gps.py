@@ -171,6 +171,21 @@ class Starts:
         flat = (a.reshape(bsz * k, *a.shape[2:]) for a in (kin, direction, loss, thrust, power, const))
         return cls(*flat, k=k)
 
+    def unscored(self) -> np.ndarray:
+        """Rows of the current gaits and twins: not scored by `build` (a search scores them in a model call)."""
+        return np.flatnonzero(np.arange(len(self.loss)) % self.k < 2)
+
+    def set_predictions(self, rows: np.ndarray, objective: str, thrust: np.ndarray, power: np.ndarray) -> None:
+        """The predictions of the points `rows` and their Eq. loss1."""
+        self.thrust[rows], self.power[rows] = thrust, power
+        self.loss[rows] = point_loss(objective, self.const[rows], self.kin[rows], self.thrust[rows], self.power[rows])
+
+    def score(self, model: ForwardModel, objective: str, rows: np.ndarray) -> int:
+        """Predict the points `rows` in a model call of their own; returns the evaluations (len(rows))."""
+        t, p = model.predict(np.column_stack([self.kin[rows], self.direction[rows]]))
+        self.set_predictions(rows, objective, np.asarray(t, float), np.asarray(p, float))
+        return len(rows)
+
     def best(self, evaluations: int, calls: int) -> GpsOutcome:
         """The lowest-loss point of each decision."""
         bsz = len(self.loss) // self.k
@@ -179,12 +194,12 @@ class Starts:
                           self.power[flat], evaluations, calls)
 
 
-def dropped_starts(loss: np.ndarray, prune: float, keep: int) -> np.ndarray:
-    """Which starts (B, K losses) a search drops before exploring: those more than `prune` (relative to |best|:
-    a model's negative power can make the best loss negative) worse than their decision's best, and all but the
-    `keep` best of each decision (ties: the earlier start)."""
+def dropped_starts(loss: np.ndarray, prune: float, keep: int, tol: float = 1e-12) -> np.ndarray:
+    """Which points (B, K losses) a search drops: those more than `prune` (relative to |best|, + `tol`: a model's
+    negative power can make the best loss negative) worse than their decision's best, and all but the `keep` best
+    of each decision (ties: the earlier point)."""
     best = loss.min(axis=1, keepdims=True)
-    out = loss > best + prune * np.abs(best) + 1e-12 if np.isfinite(prune) else np.zeros(loss.shape, bool)
+    out = loss > best + prune * np.abs(best) + tol if np.isfinite(prune) else np.zeros(loss.shape, bool)
     if keep < loss.shape[1]:
         rank = np.empty(loss.shape, np.int64)
         np.put_along_axis(rank, np.argsort(loss, axis=1, kind="stable"), np.arange(loss.shape[1])[None], axis=1)
@@ -212,7 +227,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     k = pts.k
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     mesh = np.full(bsz * k, float(mesh_init))
-    unscored = np.flatnonzero(np.arange(bsz * k) % k < 2)
+    unscored = pts.unscored()
     # `levels` mesh sizes polled together (mesh, mesh/2, ...): one batch does the work of that many failed polls
     factor = 0.5 ** np.arange(levels)
     step_dirs = (factor[:, None, None] * (_DIRS * scale)[None]).reshape(-1, 4)
@@ -226,9 +241,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     active = np.arange(bsz * k) if poll_current_first else np.flatnonzero(np.arange(bsz * k) % k >= 2)
     for it in range(max_polls):
         if it >= prune_after and np.isfinite(prune) and len(active):
-            dec_best = loss.reshape(bsz, k).min(axis=1)
-            best = dec_best[active // k]  # relative to |best|: a negative best loss (negative power) keeps all
-            active = active[loss[active] <= best + prune * np.abs(best) + 1e-9]
+            active = active[~dropped_starts(loss.reshape(bsz, k), prune, k, 1e-9).ravel()[active]]
         if len(active) == 0:
             break
         cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, nd, 4)
@@ -248,8 +261,7 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         calls += 1
         evaluations += n_eval
         if n_u:
-            loss[unscored] = point_loss(objective, const[unscored], kin[unscored], t_all[:n_u], p_all[:n_u])
-            thrust[unscored], power[unscored] = t_all[:n_u], p_all[:n_u]
+            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u])
             unscored = unscored[:0]
         t_c = t_all[n_u:].reshape(n_a, nd)
         p_c = p_all[n_u:].reshape(n_a, nd)

@@ -39,11 +39,7 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.n
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     bsz, k, n_pts = len(target), pts.k, len(pts.loss)
-    todo = np.flatnonzero(np.arange(n_pts) % k < 2)  # the current gaits and twins
-    t, p = model.predict(np.column_stack([kin[todo], direction[todo]]))
-    calls, evaluations = 1, len(todo)
-    thrust[todo], power[todo] = np.asarray(t, float), np.asarray(p, float)
-    loss[todo] = point_loss(objective, const[todo], kin[todo], thrust[todo], power[todo])
+    calls, evaluations = 1, pts.score(model, objective, pts.unscored())  # the current gaits and twins
     mesh = np.full(n_pts, float(mesh_init))
     mesh[dropped_starts(loss.reshape(bsz, k), prune, keep).ravel()] = 0.0
     scale = steps.as_array()

@@ -22,7 +22,7 @@ def monte_carlo(model: ForwardModel, table: Table | None, current: np.ndarray, t
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     n_pts = len(loss)
-    unscored = np.flatnonzero(np.arange(n_pts) % pts.k < 2)  # the current gaits and twins
+    unscored = pts.unscored()  # the current gaits and twins: scored in the first batch
     scale = steps.as_array()
     evaluations = calls = 0
     r = radius
@@ -43,8 +43,7 @@ def monte_carlo(model: ForwardModel, table: Table | None, current: np.ndarray, t
         calls += 1
         evaluations += len(gaits)
         if n_u:
-            thrust[unscored], power[unscored] = t_all[:n_u], p_all[:n_u]
-            loss[unscored] = point_loss(objective, const[unscored], kin[unscored], thrust[unscored], power[unscored])
+            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u])
             unscored = unscored[:0]
         t_c, p_c = t_all[n_u:].reshape(n_pts, n), p_all[n_u:].reshape(n_pts, n)
         lc = point_loss(objective, const[:, None, :], cand, t_c, p_c)
@@ -56,8 +55,5 @@ def monte_carlo(model: ForwardModel, table: Table | None, current: np.ndarray, t
         kin[better], loss[better] = cand[better, wb], bl[better]
         thrust[better], power[better] = t_c[better, wb], p_c[better, wb]
     if len(unscored):  # no phase ran (rounds 0, no global samples): score the starts
-        t, p = model.predict(np.column_stack([kin[unscored], direction[unscored]]))
-        calls, evaluations = calls + 1, evaluations + len(unscored)
-        thrust[unscored], power[unscored] = np.asarray(t, float), np.asarray(p, float)
-        loss[unscored] = point_loss(objective, const[unscored], kin[unscored], thrust[unscored], power[unscored])
+        calls, evaluations = calls + 1, evaluations + pts.score(model, objective, unscored)
     return pts.best(evaluations, calls)
