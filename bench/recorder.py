@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import socket
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,11 +15,23 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
-from bench import can_schema, schemas
-from protocol.messages import SAMPLE_DTYPE, EventKind, FaultFlag, State
+from bench import __version__, can_schema, schemas
+from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR, SAMPLE_DTYPE, EventKind, FaultFlag, State
 
 CHUNK_SIZE = 64 * 1024  #: small chunks bound what a crash can lose (DESIGN.md section 5)
 METADATA_NAME = "finbench"
+
+
+def session_metadata(info: Any, device_url: str, calibration: dict[str, Any]) -> dict[str, Any]:
+    """What every recording says of its session: protocol, device (its INFO, None if none came), calibration,
+    software, host and start time. Callers add what they recorded (the gait, a closed loop's settings)."""
+    return {
+        "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
+        "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
+        "device_info": info.to_dict() if info else {}, "device_url": device_url, "calibration": calibration,
+        "software_version": __version__, "host": socket.gethostname(),
+        "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
 
 
 def final_name(gait_id: str) -> str:

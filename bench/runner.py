@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 import queue
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from bench import __version__
 from bench import journal as jn
 from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
 from bench.device import ALL_CHANNELS, Device, DeviceError, DeviceLost, Received
-from bench.recorder import Finished, GaitRecorder, fault_names
+from bench.recorder import Finished, GaitRecorder, fault_names, session_metadata
 from bench.transport import Link, TransportError
 from protocol.messages import (
-    PROTOCOL_MAJOR,
-    PROTOCOL_MINOR,
     ClearFault,
     Configure,
     Direction,
@@ -266,12 +262,8 @@ class Runner:
         return {
             "campaign_id": c.campaign_id, "material": c.material, "fin_id": c.fin_id, "operator": c.operator,
             "gait": step.to_dict(), "gait_id": step.gait_id,
-            "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
-            "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
-            "device_info": info.to_dict() if info else {},
-            "device_url": self.ctx.device_url, "calibration": self.ctx.calibration.to_dict(),
-            "sample_rate_hz": str(c.sample_rate_hz), "software_version": __version__, "host": socket.gethostname(),
-            "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "campaign": c.to_dict(),
+            **session_metadata(info, self.ctx.device_url, self.ctx.calibration.to_dict()),
+            "sample_rate_hz": str(c.sample_rate_hz), "campaign": c.to_dict(),
         }
 
     def record_gait(self, step: GaitStep, attempt: int = 1) -> tuple[Finished, Attempt]:

@@ -8,17 +8,14 @@ models, mission and seed choose the same gaits, and the mock answers each SET_GA
 
 from __future__ import annotations
 
-import socket
 import time
 from pathlib import Path
 from typing import Any
 
 from analysis.closed_loop.device_plant import DevicePlant
 from analysis.closed_loop.loop import CycleRecord
-from bench import __version__
 from bench.device import Received
-from bench.recorder import Finished, GaitRecorder
-from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR
+from bench.recorder import Finished, GaitRecorder, session_metadata
 
 RECORDING_ID = "device"  #: OUT/device.mcap
 
@@ -28,14 +25,9 @@ class LoopRecorder:
 
     def __init__(self, out_dir: str | Path, plant: DevicePlant, device_url: str, spec: dict[str, Any]) -> None:
         info = plant.device.info
-        metadata = {
-            "kind": "closed-loop", "gait_id": RECORDING_ID, "closed_loop": spec, "device_url": device_url,
-            "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
-            "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
-            "device_info": info.to_dict() if info else {}, "calibration": plant.calibration,
-            "sample_rate_hz": str(info.sample_rate_hz) if info else "", "software_version": __version__,
-            "host": socket.gethostname(), "start_time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        }
+        metadata = {"kind": "closed-loop", "gait_id": RECORDING_ID, "closed_loop": spec,
+                    **session_metadata(info, device_url, plant.calibration),
+                    "sample_rate_hz": str(info.sample_rate_hz) if info else ""}
         self.recorder = GaitRecorder(out_dir, RECORDING_ID, metadata, log_time_ns=time.time_ns())
         self.plant = plant
         plant.device.tap = self.recorder.raw
