@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from analysis.gait_space import GRID_POINTS, PAPER_GRID_COUNT
+from domain.tables import GRID_POINTS, PAPER_GRID_COUNT
 
 DIRECTIONS = {"forward": (0,), "backward": (1,), "both": (0, 1)}
 

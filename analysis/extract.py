@@ -9,7 +9,7 @@ import numpy as np
 
 from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
 from analysis.cycles import choose, detect_cycles
-from analysis.gait_space import attainable
+from domain.attainable import attainable
 from analysis.kinematics import pitch_phase_deg, spo_from_pitch_lead
 from analysis.quality import FLAG_NAMES, Thresholds, flags_for
 from analysis.recordings import Recording

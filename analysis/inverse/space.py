@@ -4,34 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # the shared definition (analysis/gait_space.py); the fallback below is the same rule
-    from analysis.gait_space import attainable
-except ImportError:  # pragma: no cover - only while gait_space is not in the tree
+from domain.attainable import attainable, limits
+from domain.gait import BACKWARD, FORWARD
+from domain.tables import LOWER, UPPER
 
-    def attainable(frequency_hz, stroke_deg, pitch_deg):  # type: ignore[no-untyped-def]
-        """Eq. 1: stroke < 97 - 30 f and pitch < 75 - 26 f (amplitude 0 counts as inside)."""
-        f, s, p = (np.asarray(a, float) for a in (frequency_hz, stroke_deg, pitch_deg))
-        return (s >= 0) & (s < 97.0 - 30.0 * f) & (p >= 0) & (p < 75.0 - 26.0 * f)
-
-
-#: box limits of the four continuous kinematics, columns 0-3 of the gait array (docs/architecture.md):
-#: frequency (Hz), stroke amplitude (deg), pitch amplitude (deg), stroke-pitch offset (deg); the paper's table
-#: and interpolation grid span exactly these ranges
-LOWER = np.array([0.75, 0.0, 0.0, -22.5])
-UPPER = np.array([2.0, 55.0, 55.0, 45.0])
 #: how far inside Eq. 1's strict inequalities a projected gait is placed (deg)
 EDGE_MARGIN_DEG = 1e-6
-FORWARD, BACKWARD = 0, 1
 
 
 def stroke_limit(frequency_hz: np.ndarray) -> np.ndarray:
     """Largest commanded stroke amplitude (deg) inside Eq. 1 and the box at this frequency."""
-    return np.minimum(UPPER[1], 97.0 - 30.0 * np.asarray(frequency_hz, float) - EDGE_MARGIN_DEG)
+    return np.minimum(UPPER[1], limits(frequency_hz)[0] - EDGE_MARGIN_DEG)
 
 
 def pitch_limit(frequency_hz: np.ndarray) -> np.ndarray:
     """Largest commanded pitch amplitude (deg) inside Eq. 1 and the box at this frequency."""
-    return np.minimum(UPPER[2], 75.0 - 26.0 * np.asarray(frequency_hz, float) - EDGE_MARGIN_DEG)
+    return np.minimum(UPPER[2], limits(frequency_hz)[1] - EDGE_MARGIN_DEG)
 
 
 def project(kin: np.ndarray) -> np.ndarray:

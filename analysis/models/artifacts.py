@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from analysis.gait_space import GAIT_COLUMNS
+from domain.gait import GAIT_COLUMNS
 from analysis.models import FAMILIES, build
 from analysis.models.base import ForwardNet
 from analysis.models.data import TARGETS, MaterialData

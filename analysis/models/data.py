@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.gait_space import GAIT_COLUMNS, in_holdout
+from domain.gait import GAIT_COLUMNS
+from domain.tables import in_holdout
 
 TARGETS = ("thrust_n", "power_w")
 NOISE_COLUMNS = ("thrust_std_n", "power_std_w")

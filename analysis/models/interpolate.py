@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.fom import figure_of_merit, tip_speed
-from analysis.gait_space import dense_grid
+from domain.tables import dense_grid
 from analysis.models.artifacts import ModelLoadError, find_cards
 from analysis.models.predict import ForwardModel, gaits_array
 

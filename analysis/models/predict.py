@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from analysis.gait_space import GAIT_COLUMNS
+from domain.gait import GAIT_COLUMNS
 from analysis.models.artifacts import load_model, model_paths
 from analysis.models.base import ForwardNet
 from analysis.models.neural import LSTM, DenseFastPath

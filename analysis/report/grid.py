@@ -15,7 +15,8 @@ import pandas as pd
 from scipy.interpolate import griddata
 
 from analysis.fom import figure_of_merit, tip_speed
-from analysis.gait_space import GRID_AMPLITUDES_DEG, attainable
+from domain.attainable import attainable
+from domain.tables import GRID_AMPLITUDES_DEG
 
 #: the rows of the paper's frequency figure (0.25 Hz steps at SPO 0) and offset figure (11.25 deg steps at 1.5 Hz)
 FREQUENCY_ROWS_HZ = (0.75, 1.0, 1.25, 1.5, 1.75, 2.0)

@@ -45,6 +45,7 @@ static fin_status_t parse_line(const char *path, int ln, char *line, const fin_p
     }
     *eq = '\0';
     char *k = trim(s), *v = trim(eq + 1), *end = 0;
+    if (strcmp(k, "label") == 0 && *v == '"') return FIN_OK; /* a material's name for people (domain.materials) */
     long idx = find_key(keys, n, k);
     if (idx < 0) {
         fprintf(stderr, "fin-sim: %s:%d: unknown key '%s'\n", path, ln, k);

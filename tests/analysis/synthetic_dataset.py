@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.gait_space import GAIT_COLUMNS, attainable, paper_table
+from domain.attainable import attainable
+from domain.gait import GAIT_COLUMNS
+from domain.tables import paper_table
 from analysis.kinematics import commanded_angles, pitch_phase_deg
 
 #: per material: thrust gain, backward-thrust ratio, power gain (calibrated loosely to DESIGN.md section 4)

@@ -4,15 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.gait_space import (
-    GRID_POINTS,
-    PAPER_GRID_COUNT,
-    attainable,
-    dense_grid,
-    holdout_count,
-    in_holdout,
-    paper_table,
-)
+from domain.attainable import attainable
+from domain.tables import GRID_POINTS, PAPER_GRID_COUNT, dense_grid, holdout_count, in_holdout, paper_table
 
 
 def test_attainable_bounds_at_two_hertz():

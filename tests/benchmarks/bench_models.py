@@ -22,7 +22,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from analysis.gait_space import GRID_POINTS  # noqa: E402
+from domain.tables import GRID_POINTS  # noqa: E402
 from analysis.models import FAMILIES  # noqa: E402
 from analysis.models.artifacts import model_paths, save_model  # noqa: E402
 from analysis.models.data import load_material  # noqa: E402

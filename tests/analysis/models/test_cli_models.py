@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from analysis.gait_space import GRID_POINTS
+from domain.tables import GRID_POINTS
 from analysis.models import FAMILIES
 from analysis.models.evaluate import evaluate, ranking, to_markdown, to_text
 from bench.cli import main

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.gait_space import GAIT_COLUMNS
+from domain.gait import GAIT_COLUMNS
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
 
 MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")

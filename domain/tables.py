@@ -1,4 +1,4 @@
-"""The gait space of the paper: Eq. 1's attainable region, the 864-gait table, the holdout set and the dense grid."""
+"""The paper's gait tables: the 864-gait Table "Gait Combinations", its holdout set and the dense interpolation grid."""
 
 from __future__ import annotations
 
@@ -8,14 +8,21 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
-#: the paper's Table "Gait Combinations" (commanded values): 6 x 6 x 6 x 4 = 864 gaits per direction
-STROKE_AMPLITUDES_DEG = (0.0, 15.0, 25.0, 32.5, 40.0, 55.0)
-PITCH_AMPLITUDES_DEG = (0.0, 15.0, 25.0, 32.0, 38.0, 55.0)
-FREQUENCIES_HZ = (0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
-STROKE_PITCH_OFFSETS_DEG = (-22.5, 0.0, 22.5, 45.0)
+from domain.attainable import attainable
+from domain.gait import GAIT_COLUMNS
 
-#: the static gait columns every model reads, in this order (direction: 0 forward, 1 backward)
-GAIT_COLUMNS = ("frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg", "direction")
+#: the paper's Table "Gait Combinations" (commanded values): 6 x 6 x 6 x 4 = 864 gaits per direction; the keys are
+#: the campaign file's [grid] keys
+PAPER_GRID: dict[str, tuple[float, ...]] = {
+    "stroke_amplitude_deg": (0.0, 15.0, 25.0, 32.5, 40.0, 55.0),
+    "pitch_amplitude_deg": (0.0, 15.0, 25.0, 32.0, 38.0, 55.0),
+    "frequency_hz": (0.75, 1.0, 1.25, 1.5, 1.75, 2.0),
+    "stroke_pitch_offset_deg": (-22.5, 0.0, 22.5, 45.0),
+}
+STROKE_AMPLITUDES_DEG = PAPER_GRID["stroke_amplitude_deg"]
+PITCH_AMPLITUDES_DEG = PAPER_GRID["pitch_amplitude_deg"]
+FREQUENCIES_HZ = PAPER_GRID["frequency_hz"]
+STROKE_PITCH_OFFSETS_DEG = PAPER_GRID["stroke_pitch_offset_deg"]
 
 #: the paper's holdout (section "LSTM Results"): any gait at 1.25 Hz, or offset 0, or a stroke or pitch amplitude of 25
 HOLDOUT_FREQUENCY_HZ = 1.25
@@ -29,16 +36,11 @@ GRID_OFFSETS_DEG = tuple(-22.5 + 5.625 * i for i in range(13))
 GRID_POINTS = len(GRID_AMPLITUDES_DEG) ** 2 * len(GRID_FREQUENCIES_HZ) * len(GRID_OFFSETS_DEG)
 PAPER_GRID_COUNT = 435_600
 
-
-def attainable(frequency_hz: ArrayLike, stroke_deg: ArrayLike, pitch_deg: ArrayLike) -> np.ndarray:
-    """Eq. 1, vectorised: stroke < 97 - 30 f and pitch < 75 - 26 f (amplitude 0, at rest, counts as inside).
-
-    Same rule as bench.campaign.attainable; amplitudes are the *commanded* ones.
-    """
-    f = np.asarray(frequency_hz, float)
-    s = np.asarray(stroke_deg, float)
-    p = np.asarray(pitch_deg, float)
-    return (s >= 0) & (s < 97.0 - 30.0 * f) & (p >= 0) & (p < 75.0 - 26.0 * f)
+#: the box the table and the grid span, columns 0-3 of the gait array (frequency, stroke, pitch, offset)
+LOWER = np.array([min(FREQUENCIES_HZ), min(STROKE_AMPLITUDES_DEG), min(PITCH_AMPLITUDES_DEG),
+                  min(STROKE_PITCH_OFFSETS_DEG)])
+UPPER = np.array([max(FREQUENCIES_HZ), max(STROKE_AMPLITUDES_DEG), max(PITCH_AMPLITUDES_DEG),
+                  max(STROKE_PITCH_OFFSETS_DEG)])
 
 
 def in_holdout(
