@@ -16,7 +16,7 @@ import pandas as pd
 
 from analysis.extract import GaitRows, Settings, extract_gait
 from analysis.quality import FLAG_NAMES
-from analysis.recordings import RecordingError, read_recording
+from domain.recording.reader import RecordingError, read_recording
 
 FORMAT_VERSION = 1
 TABLES = ("gaits", "cycles", "histories")

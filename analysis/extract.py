@@ -9,13 +9,14 @@ import numpy as np
 
 from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
 from analysis.cycles import choose, detect_cycles
-from domain.attainable import attainable
 from analysis.kinematics import pitch_phase_deg, spo_from_pitch_lead
 from analysis.quality import FLAG_NAMES, Thresholds, flags_for
-from analysis.recordings import Recording
 from analysis.units import to_signals
+from domain.attainable import attainable
+from domain.gait import GAIT_COLUMNS, as_direction
+from domain.recording.reader import Recording
 
-GAIT_KEYS = ("frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg")
+GAIT_KEYS = GAIT_COLUMNS[:4]  #: the continuous gait columns (direction is read apart)
 _STD_NAMES = {"thrust_n": "thrust_std_n", "lift_n": "lift_std_n", "side_n": "side_std_n", "power_w": "power_std_w"}
 
 
@@ -46,13 +47,6 @@ class GaitRows:
     histories: dict[str, np.ndarray]
 
 
-def _direction(gait: dict[str, Any]) -> int:
-    d = gait.get("direction", 0)
-    if isinstance(d, str):
-        return 1 if d.lower().startswith("b") else 0
-    return int(d)
-
-
 def _identity(rec: Recording) -> dict[str, Any]:
     g = rec.gait
     meta = rec.metadata
@@ -62,7 +56,7 @@ def _identity(rec: Recording) -> dict[str, Any]:
         "fin_id": meta.get("fin_id", ""),
         "gait_id": g.get("gait_id") or meta.get("gait_id") or rec.path.stem,
         **{k: float(g.get(k, np.nan)) for k in GAIT_KEYS},
-        "direction": _direction(g),
+        "direction": int(as_direction(g.get("direction", 0))),
         "cycles_requested": int(g.get("cycles", 0)),
     }
     row["attainable"] = bool(attainable(row["frequency_hz"], row["stroke_amplitude_deg"], row["pitch_amplitude_deg"]))

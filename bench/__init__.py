@@ -1,3 +1,5 @@
-"""finbench bench software: device URLs and transports, campaign, runner, recorder, live view and the CLI."""
+"""finbench bench software: device URLs and transports, campaign, runner, live view and the CLI."""
 
-__version__ = "0.1.0"
+from domain import __version__
+
+__all__ = ["__version__"]

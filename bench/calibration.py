@@ -5,80 +5,23 @@ from __future__ import annotations
 import datetime as dt
 import json
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-#: ADC channel -> (unit, nominal zero counts, nominal units per count); firmware/sim/sensors.toml
-NOMINAL: dict[str, tuple[str, float, float]] = {
-    "stroke_pot": ("deg", 32768.0, 270 / 65536),
-    "pitch_pot": ("deg", 32768.0, 270 / 65536),
-    "load_x": ("N", 32768.0, 20 / 65536),
-    "load_y": ("N", 32768.0, 20 / 65536),
-    "load_z": ("N", 32768.0, 20 / 65536),
-    "stroke_current": ("A", 32768.0, 10 / 65536),
-    "pitch_current": ("A", 32768.0, 10 / 65536),
-    "supply": ("V", 0.0, 6.6 / 65536),
-}
-FORMAT_VERSION = 1
+from domain.calibration import Calibration, CalibrationError, ChannelCal, nominal
+from domain.channels import BY_FIELD, FIELDS
+
+__all__ = ["Calibration", "CalibrationError", "ChannelCal", "nominal", "fit_points", "load", "save", "check_age"]
+
 G = 9.81  #: m/s^2: a reference mass m hung on an axis loads it with m * G newtons
 MAX_GAIN_DEVIATION = 0.2  #: a fitted gain this far from nominal means the reference points were not set
 APPROACH_DEG = 5.0  #: a pot point is approached from this far away, always from the side the sweep moves from
 POT_REFS_DEG = (-45.0, 0.0, 45.0)
 MASSES_G = (0.0, 250.0, 500.0)  #: up to 4.9 N: the span keeps zero drift during the sweep small against it
 ZERO_CHANNELS = ("stroke_current", "pitch_current")
-
-
-class CalibrationError(ValueError):
-    """A calibration file is missing, malformed or too old; the message names the file and the fix."""
-
-
-@dataclass(frozen=True)
-class ChannelCal:
-    """value = (counts - offset) * gain (offset in counts); residual_rms in the channel's unit (0 for nominal)."""
-
-    unit: str
-    offset: float
-    gain: float
-    residual_rms: float = 0.0
-    points: int = 0
-
-    def to_units(self, counts: Any) -> Any:
-        return (np.asarray(counts, dtype=np.float64) - self.offset) * self.gain
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """A full sensor calibration, where it came from and when it was made."""
-
-    channels: dict[str, ChannelCal]
-    source: str = "nominal"  #: "nominal" or the calibration file's path
-    created: str = ""  #: ISO 8601 UTC; "" for nominal
-    device_id: str = ""
-    notes: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def is_nominal(self) -> bool:
-        return self.source == "nominal"
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form (files and recording metadata)."""
-        return {"format_version": FORMAT_VERSION, "source": self.source, "created": self.created,
-                "device_id": self.device_id, "notes": self.notes,
-                "channels": {k: asdict(v) for k, v in self.channels.items()}}
-
-    def age_days(self, now: dt.datetime) -> float:
-        """Days since it was made (nominal: infinitely old is wrong, so 0: it never goes stale)."""
-        if self.is_nominal or not self.created:
-            return 0.0
-        return (now - dt.datetime.fromisoformat(self.created)).total_seconds() / 86400
-
-
-def nominal() -> Calibration:
-    """The nominal ADC scaling, used when a campaign names no calibration file (recorded as "nominal")."""
-    return Calibration({k: ChannelCal(unit, zero, gain) for k, (unit, zero, gain) in NOMINAL.items()})
 
 
 def fit_channel(name: str, counts: np.ndarray, reference: np.ndarray) -> ChannelCal:
@@ -89,7 +32,7 @@ def fit_channel(name: str, counts: np.ndarray, reference: np.ndarray) -> Channel
         raise CalibrationError(f"channel {name}: need at least two distinct reference points to fit a line")
     gain, intercept = np.polyfit(counts, reference, 1)
     residual = reference - (counts * gain + intercept)
-    return ChannelCal(NOMINAL[name][0], float(-intercept / gain), float(gain),
+    return ChannelCal(BY_FIELD[name].unit, float(-intercept / gain), float(gain),
                       float(np.sqrt(np.mean(residual**2))), len(counts))
 
 
@@ -134,17 +77,16 @@ def fit_points(points: list[Point], counts: list[dict[str, float]], notes: dict[
     for name in ("stroke_pot", "pitch_pot", "load_x", "load_y", "load_z"):
         idx = [i for i, pt in enumerate(points) if pt.channel == name]
         c = fit_channel(name, np.array([counts[i][name] for i in idx]), np.array([points[i].reference for i in idx]))
-        deviation = c.gain / NOMINAL[name][2] - 1
+        deviation = c.gain / BY_FIELD[name].per_count - 1
         if not abs(deviation) <= MAX_GAIN_DEVIATION:
             raise CalibrationError(f"channel {name}: fitted gain {c.gain:.4g} is {deviation:+.0%} off nominal; were "
                                    "the reference points really set? Nothing written; calibrate again")
         channels[name] = c
     zero = next(i for i, pt in enumerate(points) if pt.channel == "current")
     for name in ZERO_CHANNELS:
-        unit, _, gain = NOMINAL[name]
-        channels[name] = ChannelCal(unit, counts[zero][name], gain, 0.0, 1)
-    unit, zero_counts, gain = NOMINAL["supply"]
-    channels["supply"] = ChannelCal(unit, zero_counts, gain)
+        channels[name] = ChannelCal(BY_FIELD[name].unit, counts[zero][name], BY_FIELD[name].per_count, 0.0, 1)
+    supply = BY_FIELD["supply"]
+    channels["supply"] = ChannelCal(supply.unit, supply.zero_counts, supply.per_count)
     return Calibration(channels, "", created, device_id, notes or {})
 
 
@@ -179,7 +121,7 @@ def load(path: str | Path) -> Calibration:
     except (ValueError, KeyError, TypeError) as exc:
         raise CalibrationError(f"{path}: not a finbench calibration file ({exc}); run `finbench calibrate` "
                                "again") from None
-    missing = sorted(set(NOMINAL) - set(channels))
+    missing = sorted(set(FIELDS) - set(channels))
     if missing:
         raise CalibrationError(f"{path}: channels missing: {', '.join(missing)}; run `finbench calibrate` again")
     return Calibration(channels, str(path), created, doc.get("device_id", ""), doc.get("notes", {}))

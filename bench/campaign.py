@@ -11,18 +11,14 @@ from typing import Any
 
 import numpy as np
 
-#: The paper's Table "Gait Combinations": 6 x 6 x 6 x 4 = 864 gaits.
-PAPER_GRID: dict[str, list[float]] = {
-    "stroke_amplitude_deg": [0.0, 15.0, 25.0, 32.5, 40.0, 55.0],
-    "pitch_amplitude_deg": [0.0, 15.0, 25.0, 32.0, 38.0, 55.0],
-    "frequency_hz": [0.75, 1.0, 1.25, 1.5, 1.75, 2.0],
-    "stroke_pitch_offset_deg": [-22.5, 0.0, 22.5, 45.0],
-}
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
+from domain import materials
+from domain.gait import DIRECTIONS, Gait
+from domain.tables import PAPER_GRID
+from protocol.messages import LIMITS
+
 ORDERS = ("table", "shuffled", "blocked")
 ATTAINABLE_POLICIES = ("run", "skip", "clip")
 TARE_POLICIES = ("every_gait", "once", "every_n")
-DIRECTIONS = ("forward", "backward")
 STALE_ACTIONS = ("warn", "refuse")
 DEFAULT_CHECKLIST = (
     "Tank filled to the mark and the water still",
@@ -34,21 +30,6 @@ DEFAULT_CHECKLIST = (
 
 class CampaignError(ValueError):
     """A campaign file is invalid; the message names the file, the key, the allowed values and the fix."""
-
-
-@dataclass(frozen=True)
-class Gait:
-    """One commanded gait (docs/architecture.md, "Gait identity")."""
-
-    frequency_hz: float
-    stroke_amplitude_deg: float
-    pitch_amplitude_deg: float
-    stroke_pitch_offset_deg: float
-    direction: str = "forward"
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-friendly dict of the five fields."""
-        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -64,8 +45,8 @@ class GaitStep:
 
     @property
     def gait_id(self) -> str:
-        """`g{index:04d}_f{f:.3f}_s{stroke:g}_p{pitch:g}_o{offset:g}_{fwd|bwd}`."""
-        return gait_id(self.index, self.gait)
+        """The gait's id at its position of the planned order (domain.gait.Gait.gait_id)."""
+        return self.gait.gait_id(self.index)
 
     def to_dict(self) -> dict[str, Any]:
         """Everything a recording or the journal stores about the step."""
@@ -125,29 +106,6 @@ class Campaign:
         return d
 
 
-def attainable(gait: Gait) -> bool:
-    """Eq. 1 of the paper: stroke < 97 - 30 f and pitch < 75 - 26 f (amplitude 0, i.e. at rest, counts as inside)."""
-    f = gait.frequency_hz
-    return 0 <= gait.stroke_amplitude_deg < 97 - 30 * f and 0 <= gait.pitch_amplitude_deg < 75 - 26 * f
-
-
-def clip_to_attainable(gait: Gait, margin_deg: float) -> Gait:
-    """The gait with each amplitude cut to `margin_deg` inside its Eq. 1 bound (never below 0)."""
-    f = gait.frequency_hz
-    stroke = min(gait.stroke_amplitude_deg, max(0.0, 97 - 30 * f - margin_deg))
-    pitch = min(gait.pitch_amplitude_deg, max(0.0, 75 - 26 * f - margin_deg))
-    return Gait(f, round(stroke, 3), round(pitch, 3), gait.stroke_pitch_offset_deg, gait.direction)
-
-
-def gait_id(index: int, gait: Gait) -> str:
-    """The file/dataset key of a gait at a position of the planned order."""
-    d = "fwd" if gait.direction == "forward" else "bwd"
-    return (
-        f"g{index:04d}_f{gait.frequency_hz:.3f}_s{gait.stroke_amplitude_deg:g}"
-        f"_p{gait.pitch_amplitude_deg:g}_o{gait.stroke_pitch_offset_deg:g}_{d}"
-    )
-
-
 def plan(campaign: Campaign) -> list[GaitStep]:
     """The ordered gait steps: the grid in the chosen order, each with its attainable-region decision.
 
@@ -173,12 +131,12 @@ def plan(campaign: Campaign) -> list[GaitStep]:
         table = sorted(table, key=lambda gait: gait.frequency_hz)  # stable: table order within a block
     steps = []
     for index, requested in enumerate(table):
-        inside = attainable(requested)
+        inside = requested.attainable
         commanded, action = requested, "run"
         if not inside and campaign.attainable_policy == "skip":
             action = "skip"
         elif not inside and campaign.attainable_policy == "clip":
-            commanded, action = clip_to_attainable(requested, campaign.clip_margin_deg), "clip"
+            commanded, action = requested.clipped(campaign.clip_margin_deg), "clip"
         steps.append(GaitStep(index, commanded, requested, inside, campaign.attainable_policy, action))
     return steps
 
@@ -224,10 +182,10 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     r.no_extra_tables({"campaign", "sampling", "gait", "tare", "grid", "order", "attainable", "calibration",
                        "checklist"})
 
-    material = r.choice(c, "campaign.material", MATERIALS, None)
+    material = r.choice(c, "campaign.material", materials.names(), None)
     fin_id = r.string(c, "campaign.fin_id", None)
     device = device_override or r.string(c, "campaign.device", None)
-    grid = {k: r.number_list(gr, f"grid.{k}", PAPER_GRID[k]) for k in PAPER_GRID}
+    grid = {k: r.number_list(gr, f"grid.{k}", list(PAPER_GRID[k])) for k in PAPER_GRID}
     _check_grid_ranges(grid, source)
     directions = tuple(r.string_list(gr, "grid.directions", ["forward"], DIRECTIONS))
     checklist = tuple(r.string_list(ck, "checklist.items", list(DEFAULT_CHECKLIST), None))
@@ -263,12 +221,8 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     )
 
 
-_GRID_LIMITS = {  # protocol/definition.toml SET_GAIT limits
-    "frequency_hz": (0.1, 3.0),
-    "stroke_amplitude_deg": (0.0, 60.0),
-    "pitch_amplitude_deg": (0.0, 60.0),
-    "stroke_pitch_offset_deg": (-90.0, 90.0),
-}
+#: grid key -> the device's (low, high) for it: protocol/definition.toml's SET_GAIT limits
+_GRID_LIMITS = {key: LIMITS[("SET_GAIT", key)] for key in PAPER_GRID}
 
 
 def _check_grid_ranges(grid: dict[str, list[float]], source: str) -> None:

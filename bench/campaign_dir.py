@@ -10,15 +10,16 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-from bench import __version__, recording
+from bench import __version__
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import journal as jn
 from bench.device import DeviceError, DeviceLost
-from bench.recorder import final_name, sha256_of
 from bench.runner import UI, Context, DeviceFaulted, Runner
 from bench.transport import Link, check_url
 from bench.transport.base import TransportError
+from domain.recording.reader import RecordingError, read_recording
+from domain.recording.writer import final_name, sha256_of
 
 CAMPAIGN_COPY = "campaign.toml"
 
@@ -139,8 +140,8 @@ def _verify_and_adopt(out_dir: Path, state: jn.JournalState, journal: jn.Journal
                 raise SetupError(f"{path}: checksum differs from the journal; the finished file was altered")
         elif path.exists():
             try:
-                recording.read(path, with_raw=False)
-            except recording.RecordingError:
+                read_recording(path, validate=True)
+            except RecordingError:
                 path.rename(path.with_suffix(".mcap.unreadable"))
                 ui.warn(f"{path.name}: unreadable leftover set aside; the gait is re-run")
                 continue

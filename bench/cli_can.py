@@ -9,8 +9,8 @@ from pathlib import Path
 import can
 import click
 
-from bench.can_schema import read_can_frames
-from bench.transport.can_bus import CapturedFrame
+from bench.transport.can_bus import to_message
+from domain.recording.can_frames import CapturedFrame, read_can_frames
 
 SUFFIXES = (".blf", ".asc")
 
@@ -22,7 +22,7 @@ def write_frames(frames: Iterable[CapturedFrame], out: Path) -> int:
     n = 0
     with can.Logger(str(out)) as writer:
         for frame in frames:
-            writer.on_message_received(frame.to_message())
+            writer.on_message_received(to_message(frame))
             n += 1
     return n
 

@@ -48,7 +48,7 @@ def _recording(path: Path) -> None:
     """One recording: its kind, device, settings (the campaign gait or the closed loop's), samples and channels."""
     import json
 
-    from analysis.recordings import RecordingError, read_recording
+    from domain.recording.reader import RecordingError, read_recording
 
     try:
         rec = read_recording(path)

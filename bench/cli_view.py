@@ -13,7 +13,7 @@ import click
 def view(path: Path, save: Path | None) -> None:
     """Show a recording's stroke, pitch, forces, currents and power in Rerun."""
     from bench.live_view import view_recording
-    from bench.recording import RecordingError
+    from domain.recording.reader import RecordingError
 
     try:
         out = view_recording(path, save)

@@ -41,7 +41,6 @@ from protocol.messages import (
 
 Tap = Callable[[str, bytes, int], None]  #: (direction "tx" / "rx", bytes, host wall time in ns)
 KEEPALIVE_S = 0.1  #: wall-clock heartbeat period while waiting on a real port
-ALL_CHANNELS = 0xFF  #: CONFIGURE.channels: every sample channel
 
 
 class DeviceError(RuntimeError):

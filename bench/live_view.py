@@ -102,18 +102,13 @@ def send(rr: Any, rows: np.ndarray, t_us: np.ndarray, cal: Calibration,
 
 def view_recording(path: Path, save: Path | None = None) -> Path | None:
     """`finbench view FILE.mcap`: the recording's samples in units, in a viewer (or an .rrd when headless)."""
-    import json
 
     import rerun as rr
 
-    from bench import recording
-    from bench.calibration import ChannelCal
+    from domain.recording.reader import read_recording
 
-    rec = recording.read(path, with_raw=False)
-    doc = json.loads(rec.metadata.get("calibration", "{}"))
-    cal = nominal()
-    if "channels" in doc:
-        cal = Calibration({k: ChannelCal(**v) for k, v in doc["channels"].items()}, doc.get("source", "nominal"))
+    rec = read_recording(path, validate=True)
+    cal = Calibration.from_dict(rec.calibration)
     tare_msgs = rec.messages.get("/fin/tare", [])
     tare = (tare_msgs[-1].offset_x, tare_msgs[-1].offset_y, tare_msgs[-1].offset_z) if tare_msgs else None
     rr.init("finbench-view")
@@ -123,9 +118,9 @@ def view_recording(path: Path, save: Path | None = None) -> Path | None:
         rr.save(str(out))
     else:
         rr.spawn()
-    rows = rec.samples.astype(SAMPLE_DTYPE)
+    rows = rec.sample_rows().astype(SAMPLE_DTYPE)
     period = 1e6 / float(rec.metadata.get("sample_rate_hz", 1000))
-    t_us = rec.sample_index.astype(np.float64) * period
+    t_us = rec.index.astype(np.float64) * period
     send(rr, rows, t_us, cal, tare)
     for e in rec.messages.get("/fin/events", []):
         rr.set_time("device_time", duration=np.timedelta64(int(e.device_time_us), "us"))

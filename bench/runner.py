@@ -12,18 +12,17 @@ from typing import Any, Protocol
 from bench import journal as jn
 from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
-from bench.device import ALL_CHANNELS, Device, DeviceError, DeviceLost, Received
-from bench.recorder import Finished, GaitRecorder, fault_names, session_metadata
+from bench.device import Device, DeviceError, DeviceLost, Received
 from bench.transport import Link, TransportError
+from domain.channels import ALL_CHANNELS
+from domain.recording.writer import Finished, GaitRecorder, fault_names, session_metadata
 from protocol.messages import (
     ClearFault,
     Configure,
-    Direction,
     Event,
     EventKind,
     GetStatus,
     Samples,
-    SetGait,
     Start,
     State,
     Status,
@@ -284,10 +283,7 @@ class Runner:
                 self._command(Tare(samples=c.tare_samples))
                 self._wait(lambda: self.attempt.tare is not None, c.tare_samples / c.sample_rate_hz + 30, "TARE")
             g = step.gait
-            self._command(SetGait(frequency_hz=g.frequency_hz, stroke_amplitude_deg=g.stroke_amplitude_deg,
-                                  pitch_amplitude_deg=g.pitch_amplitude_deg,
-                                  stroke_pitch_offset_deg=g.stroke_pitch_offset_deg, cycles=c.cycles,
-                                  direction=Direction.BACKWARD if g.direction == "backward" else Direction.FORWARD))
+            self._command(g.set_gait(c.cycles))
             self.attempt.done = False
             self._command(Start())
             self._wait(lambda: self.attempt.done, (c.cycles + 3) / g.frequency_hz + 30, "GAIT_DONE")

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from functools import reduce
 from pathlib import Path
 
-from protocol.messages import SAMPLE_DTYPE, Channel as ChannelBit
+from protocol.messages import SAMPLE_DTYPE
+from protocol.messages import Channel as ChannelBit
 
 SOURCE = Path(__file__).with_name("channels.toml")
 

@@ -66,11 +66,14 @@ class Gait:
         """Whether the commanded amplitudes lie inside Eq. 1."""
         return bool(attainable(self.frequency_hz, self.stroke_amplitude_deg, self.pitch_amplitude_deg))
 
+    def label(self) -> str:
+        """`f{f:.3f}_s{stroke:g}_p{pitch:g}_o{offset:g}_{fwd|bwd}`: the gait id without its index."""
+        return (f"f{self.frequency_hz:.3f}_s{self.stroke_amplitude_deg:g}_p{self.pitch_amplitude_deg:g}"
+                f"_o{self.stroke_pitch_offset_deg:g}_{_short(self.direction)}")
+
     def gait_id(self, index: int) -> str:
-        """`g{index:04d}_f{f:.3f}_s{stroke:g}_p{pitch:g}_o{offset:g}_{fwd|bwd}`: file and dataset key at a position
-        of the planned order."""
-        return (f"g{index:04d}_f{self.frequency_hz:.3f}_s{self.stroke_amplitude_deg:g}"
-                f"_p{self.pitch_amplitude_deg:g}_o{self.stroke_pitch_offset_deg:g}_{_short(self.direction)}")
+        """`g{index:04d}_` + label(): the file and dataset key of the gait at a position of the planned order."""
+        return f"g{index:04d}_{self.label()}"
 
     def clipped(self, margin_deg: float) -> Gait:
         """The gait with each amplitude cut to `margin_deg` inside its Eq. 1 bound (never below 0), to 3 decimals."""

@@ -22,15 +22,16 @@ from typing import Any
 
 import numpy as np
 
-from analysis.units import channel_constants
 from bench.calibration import Calibration, nominal
-from bench.device import ALL_CHANNELS, Device, DeviceError, DeviceLost, NackError, Received
+from bench.device import Device, DeviceError, DeviceLost, NackError, Received
 from bench.transport import TransportError
+from domain.calibration import channel_constants
+from domain.channels import ALL_CHANNELS
+from domain.gait import Gait
 from protocol.messages import (
     LIMITS,
     Ack,
     Configure,
-    Direction,
     Event,
     EventKind,
     Nack,
@@ -91,10 +92,7 @@ class _Scale:
 
 def set_gait_message(gait: np.ndarray, cycles: int = RUN_ON_CYCLES) -> SetGait:
     """SET_GAIT for a gait row (f, stroke, pitch, offset, direction 0/1)."""
-    g = np.asarray(gait, float)
-    return SetGait(frequency_hz=float(g[0]), stroke_amplitude_deg=float(g[1]), pitch_amplitude_deg=float(g[2]),
-                   stroke_pitch_offset_deg=float(g[3]), cycles=cycles,
-                   direction=Direction.BACKWARD if int(round(g[4])) else Direction.FORWARD)
+    return Gait.from_row(gait).set_gait(cycles)
 
 
 class DevicePlant:
@@ -228,8 +226,7 @@ class DevicePlant:
         truth = self._truth.pop(target, None)
         for c in [c for c in self._truth if c < target]:
             del self._truth[c]
-        g = np.asarray(gait, float)
-        rec = DeviceCycle(target, (float(g[0]), float(g[1]), float(g[2]), float(g[3]), int(round(g[4]))),
+        rec = DeviceCycle(target, Gait.from_row(gait).to_tuple(),
                           float(thrust.mean()), float(power.mean()), len(raw),
                           target - self.cycles[-1].device_cycle - 1 if self.cycles else 0,
                           None if truth is None else float(truth.thrust_n),

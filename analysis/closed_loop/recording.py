@@ -1,6 +1,6 @@
 """The MCAP recording of a closed loop on a device: every byte of the link, its frames, the gait of every cycle.
 
-One file, OUT/device.mcap, written as the campaign recorder writes a gait (bench.recorder.GaitRecorder: a hidden
+One file, OUT/device.mcap, written as the campaign recorder writes a gait (domain.recording.writer: a hidden
 partial name, small chunks, fsync, rename when finished), so `finbench view`, `status` and `replay` read it, and
 `finbench closed-loop --device replay://OUT/device.mcap` flies the same run again against the recording (the same
 models, mission and seed choose the same gaits, and the mock answers each SET_GAIT as the device did).
@@ -15,7 +15,8 @@ from typing import Any
 from analysis.closed_loop.device_plant import DevicePlant
 from analysis.closed_loop.loop import CycleRecord
 from bench.device import Received
-from bench.recorder import Finished, GaitRecorder, session_metadata
+from domain.gait import Gait
+from domain.recording.writer import Finished, GaitRecorder, session_metadata
 
 RECORDING_ID = "device"  #: OUT/device.mcap
 
@@ -38,9 +39,8 @@ class LoopRecorder:
 
     def cycle(self, r: CycleRecord) -> None:
         """The gait the selector chose for loop cycle r.cycle (on /fin/gait, as a campaign records its gaits)."""
-        gait = {"frequency_hz": r.frequency_hz, "stroke_amplitude_deg": r.stroke_amplitude_deg,
-                "pitch_amplitude_deg": r.pitch_amplitude_deg, "stroke_pitch_offset_deg": r.stroke_pitch_offset_deg,
-                "direction": "backward" if r.direction else "forward"}
+        gait = Gait(r.frequency_hz, r.stroke_amplitude_deg, r.pitch_amplitude_deg, r.stroke_pitch_offset_deg,
+                    r.direction).to_dict()
         self.recorder.gait({"index": r.cycle, "gait_id": f"cycle-{r.cycle:05d}", "gait": gait,
                             "requested": gait, "attainable": True, "policy": "closed-loop", "action": "selected"},
                            1, time.time_ns())

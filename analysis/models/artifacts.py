@@ -14,10 +14,10 @@ from typing import Any
 
 import torch
 
-from domain.gait import GAIT_COLUMNS
 from analysis.models import FAMILIES, build
 from analysis.models.base import ForwardNet
 from analysis.models.data import TARGETS, MaterialData
+from domain.gait import GAIT_COLUMNS
 
 FORMAT_VERSION = 1
 CARD_KIND = "finbench.forward_model"

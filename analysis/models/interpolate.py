@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 
 from analysis.fom import figure_of_merit, tip_speed
-from domain.tables import dense_grid
 from analysis.models.artifacts import ModelLoadError, find_cards
 from analysis.models.predict import ForwardModel, gaits_array
+from domain.tables import dense_grid
 
 
 def predict_grid(model: ForwardModel, directions: tuple[int, ...] = (0,)) -> pd.DataFrame:

@@ -9,10 +9,10 @@ import numpy as np
 import pandas as pd
 import torch
 
-from domain.gait import GAIT_COLUMNS
 from analysis.models.artifacts import load_model, model_paths
 from analysis.models.base import ForwardNet
 from analysis.models.neural import LSTM, DenseFastPath
+from domain.gait import GAIT_COLUMNS
 
 #: rows per forward pass for very large batches (bounds the LSTM's activation memory)
 CHUNK = 32768

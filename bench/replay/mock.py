@@ -16,8 +16,9 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from bench.campaign import CampaignError, parse
-from bench.device import ALL_CHANNELS
 from bench.replay.script import Chunk, Command, Script
+from domain.channels import ALL_CHANNELS
+from domain.gait import Gait
 from protocol.framing import Frame, FrameDecoder, encode_frame
 from protocol.messages import (
     PROTOCOL_MAJOR,
@@ -25,7 +26,6 @@ from protocol.messages import (
     Ack,
     ClearFault,
     Configure,
-    Direction,
     Estop,
     GetStatus,
     Heartbeat,
@@ -53,9 +53,7 @@ class ReplayRefused(RuntimeError):
 
 def gait_label(g: SetGait) -> str:
     """A SET_GAIT in gait-id form without the index, e.g. f1.500_s32.5_p25_o-22.5_fwd (cycles 10)."""
-    d = "bwd" if g.direction == Direction.BACKWARD else "fwd"
-    return (f"f{g.frequency_hz:.3f}_s{g.stroke_amplitude_deg:g}_p{g.pitch_amplitude_deg:g}"
-            f"_o{g.stroke_pitch_offset_deg:g}_{d} ({g.cycles} cycles)")
+    return f"{Gait.from_set_gait(g).label()} ({g.cycles} cycles)"
 
 
 @dataclass

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.recordings import RecordingError, read_recording
 from bench import journal as jn
+from domain.recording.reader import RecordingError, read_recording
 from protocol.framing import FrameDecoder
 from protocol.messages import SAMPLE_DTYPE, Heartbeat, Samples, SetGait
 

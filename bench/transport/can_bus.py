@@ -5,33 +5,23 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import can
 from cobs import cobs
 
+from domain.recording.can_frames import CapturedFrame
 from protocol import can as pcan
 
 #: python-can interfaces a can:// URL may name (others are refused by name)
 INTERFACES = ("slcan", "socketcan", "virtual")
 
 
-@dataclass(frozen=True)
-class CapturedFrame:
-    """One CAN frame seen on the bus: wall time (s), direction ('rx' from a node, 'tx' from this host), id, data."""
-
-    timestamp: float
-    direction: str
-    can_id: int
-    data: bytes
-    fd: bool
-
-    def to_message(self) -> can.Message:
-        """As a python-can Message (for python-can's BLF / ASC writers)."""
-        return can.Message(timestamp=self.timestamp, arbitration_id=self.can_id, is_extended_id=True,
-                           data=self.data, is_fd=self.fd, bitrate_switch=self.fd, is_rx=self.direction == "rx",
-                           channel=0)
+def to_message(frame: CapturedFrame) -> can.Message:
+    """A captured frame as a python-can Message (for python-can's BLF / ASC writers)."""
+    return can.Message(timestamp=frame.timestamp, arbitration_id=frame.can_id, is_extended_id=True,
+                       data=frame.data, is_fd=frame.fd, bitrate_switch=frame.fd, is_rx=frame.direction == "rx",
+                       channel=0)
 
 
 class NodeInbox:

@@ -129,7 +129,7 @@ def recorded_material(url: str) -> str | None:
     try:
         if path.is_dir():
             return str(jn.read(path).header.get("material")) or None
-        from analysis.recordings import read_recording
+        from domain.recording.reader import read_recording
 
         return read_recording(recording_paths(path)[0], topics=()).metadata.get("material")
     except (ScriptError, jn.JournalError, ValueError, OSError):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.recorder import GaitRecorder
+from domain.recording.writer import GaitRecorder
 from protocol import messages as m
 
 NOMINAL = {

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.kinematics import commanded_angles, pitch_phase_deg
 from domain.attainable import attainable
 from domain.gait import GAIT_COLUMNS
 from domain.tables import paper_table
-from analysis.kinematics import commanded_angles, pitch_phase_deg
 
 #: per material: thrust gain, backward-thrust ratio, power gain (calibrated loosely to DESIGN.md section 4)
 MATERIALS = {"rigid": (0.55, 0.75, 1.25), "pdms-1-10": (0.95, 0.35, 1.05), "pdms-1-20": (0.75, 0.45, 1.1)}

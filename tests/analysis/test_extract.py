@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from analysis.extract import Settings, extract_gait
-from analysis.recordings import RecordingError, read_recording
+from domain.recording.reader import RecordingError, read_recording
 from tests.analysis.recording_factory import write_gait
 
 

@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from bench import calibration as cal
+from domain.channels import FIELDS
 
 NOW = dt.datetime(2025, 3, 1, 12, 0, tzinfo=dt.UTC)
 
 
 def test_nominal_matches_the_sensor_board() -> None:
     n = cal.nominal()
-    assert n.is_nominal and set(n.channels) == set(cal.NOMINAL)
+    assert n.is_nominal and set(n.channels) == set(FIELDS)
     assert n.channels["stroke_pot"].to_units(32768 + 65536 / 270 * 10) == pytest.approx(10.0)
     assert n.channels["supply"].to_units(65536) == pytest.approx(6.6)
     assert n.to_dict()["channels"]["load_x"]["offset"] == 32768.0

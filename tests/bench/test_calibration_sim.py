@@ -13,6 +13,7 @@ import pytest
 from bench import calibration as cal
 from bench.transport import fin_sim_path
 from bench.transport.sim import MATERIALS_DIR
+from domain.channels import CHANNELS, FIELDS
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
@@ -29,8 +30,8 @@ def board_truth(material: str, seed: int) -> dict[str, list[float]]:
 
 def true_scaling(truth: dict[str, list[float]]) -> dict[str, tuple[float, float]]:
     """Channel -> (true units per count, true zero in counts): counts = zero + value / per_count * gain + offset."""
-    return {name: (per_count / truth["gain"][i], zero + truth["offset_counts"][i])
-            for i, (name, (_, zero, per_count)) in enumerate(cal.NOMINAL.items())}
+    return {c.field: (c.per_count / truth["gain"][i], c.zero_counts + truth["offset_counts"][i])
+            for i, c in enumerate(CHANNELS)}
 
 
 def calibrate(tmp_path: Path, device: str, **kw: object) -> subprocess.CompletedProcess[str]:
@@ -82,7 +83,7 @@ def test_procedure_fit_cancels_backlash_and_linear_drift() -> None:
     gain, zero, half_band, drift_per_point = 270 / 65536 * 1.004, 32790.0, 0.2, 3.0
     counts = []
     for i, pt in enumerate(points):
-        row = dict.fromkeys(cal.NOMINAL, 32768.0)
+        row = dict.fromkeys(FIELDS, 32768.0)
         if pt.approach:  # the pot lags behind by half the dead band in the direction of travel
             row[pt.channel] = zero + (pt.reference - pt.approach * half_band) / gain
         elif pt.channel.startswith("load"):

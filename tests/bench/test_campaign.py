@@ -8,6 +8,7 @@ import pytest
 
 from bench import campaign as cp
 from bench.cli_campaign import template_text
+from domain.attainable import limits
 
 MINIMAL = """
 [campaign]
@@ -38,13 +39,6 @@ def test_minimal_file_fills_every_default() -> None:
     assert len(cp.plan(config)) == 864
 
 
-def test_attainable_follows_eq1() -> None:
-    assert cp.attainable(cp.Gait(2.0, 36.9, 22.9, 0.0))
-    assert not cp.attainable(cp.Gait(2.0, 37.0, 0.0, 0.0))
-    assert not cp.attainable(cp.Gait(2.0, 0.0, 23.0, 0.0))
-    assert cp.attainable(cp.Gait(0.75, 55.0, 55.0, 45.0))
-
-
 def test_skip_and_clip_policies_are_recorded_per_gait() -> None:
     skip = cp.plan(cp.parse(MINIMAL + '[attainable]\npolicy = "skip"\n'))
     clip = cp.plan(cp.parse(MINIMAL + '[attainable]\npolicy = "clip"\nclip_margin_deg = 1.0\n'))
@@ -56,9 +50,9 @@ def test_skip_and_clip_policies_are_recorded_per_gait() -> None:
         if s.attainable:
             assert s.action == "run" and s.gait == s.requested
         else:
-            assert s.action == "clip" and cp.attainable(s.gait)
+            assert s.action == "clip" and s.gait.attainable
             f = s.gait.frequency_hz
-            assert s.gait.stroke_amplitude_deg <= max(0, 97 - 30 * f - 1.0) + 1e-9
+            assert s.gait.stroke_amplitude_deg <= max(0, float(limits(f)[0]) - 1.0) + 1e-9
     g = next(s for s in clip if s.requested.frequency_hz == 2.0 and s.requested.stroke_amplitude_deg == 55)
     assert g.gait.stroke_amplitude_deg == 36.0 and g.gait_id.split("_")[2] == "s36"
 

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from analysis.dataset import read_table
-from bench.can_schema import read_can_frames, write_capture
 from bench.device import Device
 from bench.transport import open_link
 from bench.transport.base import TransportError
 from bench.transport.can import parse_can_url
-from bench.transport.can_bus import CapturedFrame, acquire, release
+from bench.transport.can_bus import acquire, release
 from bench.transport.can_sim import FinBus
+from domain.recording.can_frames import CapturedFrame, read_can_frames, write_capture
 from protocol import messages as m
 
 pytestmark = pytest.mark.usefixtures("fin_sim")  # builds firmware/build (fin-sim and fin-bus)

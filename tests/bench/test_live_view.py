@@ -44,12 +44,12 @@ def test_view_saves_an_rrd_without_a_display(tmp_path: Path) -> None:
     # read it back as a viewer would: every series, one row per sample, in units, on the device-time axis
     from rerun.chunk import RrdReader
 
-    from bench import recording
+    from domain.recording.reader import read_recording
 
     chunks = {c.entity_path: c for c in RrdReader(out).stream().to_chunks()}
-    rec = recording.read(done.path, with_raw=False)
+    rec = read_recording(done.path, validate=True)
     tare = rec.messages["/fin/tare"][-1]
-    expected = series(rec.samples.astype(SAMPLE_DTYPE), nominal(), (tare.offset_x, tare.offset_y, tare.offset_z))
+    expected = series(rec.sample_rows().astype(SAMPLE_DTYPE), nominal(), (tare.offset_x, tare.offset_y, tare.offset_z))
     assert {f"/{k}" for k in expected} | {"/events"} <= set(chunks)
     for name in ("force/thrust", "stroke/measured", "power"):
         batch = chunks[f"/{name}"].to_record_batch()

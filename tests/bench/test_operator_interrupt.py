@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from bench import journal as jn
-from bench import recording
+from domain.recording.reader import read_recording
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
@@ -111,8 +111,8 @@ def test_ctrl_c_then_finish_completes_the_gait_and_stops(tmp_path: Path) -> None
     gaits = _by_index(state)
     assert [e.state for e in gaits[:2]] == ["done", "done"]  # the interrupted gait ran to its end
     assert all(e.state == "pending" for e in gaits[2:])
-    rec = recording.read(run.out / gaits[1].file)
-    assert set(range(1, 11)) <= set(rec.samples["cycle"].tolist())  # all its cycles are in its file
+    rec = read_recording(run.out / gaits[1].file, wire=True, validate=True)
+    assert set(range(1, 11)) <= set(rec.sample_rows()["cycle"].tolist())  # all its cycles are in its file
     assert state.sessions[-1]["event"] == "stopped" and "finish" in state.sessions[-1]["reason"]
     assert not list(run.out.glob(".*.partial"))
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from bench import recorder as rc
-from bench import recording
 from bench.campaign import Gait, GaitStep
+from domain.recording import writer as rc
+from domain.recording.reader import RecordingError, read_recording
 from protocol.framing import FrameDecoder, FrameEncoder
 from protocol.messages import SAMPLE_DTYPE, Event, EventKind, Samples, SimTruth, State, Status, TareResult
 
@@ -59,10 +59,10 @@ def test_round_trip_end_to_end(tmp_path: Path) -> None:
     assert done.path == tmp_path / f"{STEP.gait_id}.mcap" and done.path.exists()
     assert not (tmp_path / rc.partial_name(STEP.gait_id)).exists()
     assert done.sha256 == rc.sha256_of(done.path)
-    rec = recording.read(done.path)
+    rec = read_recording(done.path, wire=True, validate=True)
     expected = np.concatenate([b.samples for b in blocks])
-    assert np.array_equal(rec.samples, expected)
-    assert np.array_equal(rec.sample_index, np.arange(1000))
+    assert np.array_equal(rec.sample_rows(), expected)
+    assert np.array_equal(rec.index, np.arange(1000))
     assert rec.message_counts["/fin/samples"] == 50
     assert rec.metadata["material"] == "rigid" and json.loads(rec.metadata["gait"])["frequency_hz"] == 1.5
     assert rec.attachments["campaign.toml"] == b"[campaign]\n"
@@ -72,9 +72,9 @@ def test_round_trip_end_to_end(tmp_path: Path) -> None:
     assert rec.messages["/fin/truth"][0].thrust_n == pytest.approx(0.5)
     assert rec.messages["/fin/gait"][0].gait_id == STEP.gait_id
     assert rec.messages["/fin/link"][0].crc == 2
-    assert rec.raw["rx"] == rx and rec.raw["tx"] == b"\x00hello\x00"
+    assert rec.wire_bytes("rx") == rx and rec.wire_bytes("tx") == b"\x00hello\x00"
     # the raw stream alone reproduces every frame (exact replay)
-    frames = FrameDecoder().feed(rec.raw["rx"])
+    frames = FrameDecoder().feed(rec.wire_bytes("rx"))
     assert [f.name for f in frames].count("SAMPLES") == 50
 
 
@@ -103,7 +103,7 @@ def test_writer_killed_before_finish_leaves_no_final_file(tmp_path: Path) -> Non
         "import os, signal, sys\n"
         "sys.path.insert(0, sys.argv[2])\n"
         "from tests.bench.test_recorder import _blocks, META\n"
-        "from bench.recorder import GaitRecorder\n"
+        "from domain.recording.writer import GaitRecorder\n"
         "rec = GaitRecorder(sys.argv[1], 'g0001_killed', META)\n"
         "for b in _blocks(3000):\n"
         "    rec.samples(b, 1)\n"
@@ -116,13 +116,13 @@ def test_writer_killed_before_finish_leaves_no_final_file(tmp_path: Path) -> Non
     assert not (tmp_path / "g0001_killed.mcap").exists()
     partial = tmp_path / rc.partial_name("g0001_killed")
     assert partial.exists() and partial.stat().st_size > 0
-    with pytest.raises(recording.RecordingError, match="(did not finish|incomplete or damaged).*re-run this gait"):
-        recording.read(partial)
+    with pytest.raises(RecordingError, match="(did not finish|incomplete or damaged).*re-run this gait"):
+        read_recording(partial, wire=True, validate=True)
 
 
 def test_truncated_file_is_a_clear_error(tmp_path: Path) -> None:
     done, _ = _record(tmp_path, _blocks(20))
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(done.path.read_bytes()[: done.size // 2])
-    with pytest.raises(recording.RecordingError, match="bad.mcap"):
-        recording.read(bad)
+    with pytest.raises(RecordingError, match="bad.mcap"):
+        read_recording(bad, wire=True, validate=True)

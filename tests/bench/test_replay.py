@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 from mcap.reader import make_reader
 
-from analysis.recordings import read_recording
 from bench.transport import TransportError, open_link
+from domain.recording.reader import read_recording
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "recordings"

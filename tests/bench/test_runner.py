@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from bench import journal as jn
-from bench import recording
-from bench.recorder import sha256_of
+from domain.recording.reader import read_recording
+from domain.recording.writer import sha256_of
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
@@ -58,19 +58,19 @@ def _check_dir(out: Path, total: int) -> jn.JournalState:
     assert len(files) == total
     assert not list(out.glob(".*.partial"))
     for entry in state.gaits.values():
-        rec = recording.read(out / entry.file)
+        rec = read_recording(out / entry.file, wire=True, validate=True)
         assert rec.metadata["gait_id"] == entry.gait_id
-        assert len(rec.samples) > 1000 and rec.message_counts["/fin/samples"] > 50
+        assert len(rec.sample_rows()) > 1000 and rec.message_counts["/fin/samples"] > 50
         assert rec.attachments["campaign.toml"].startswith(b"\n[campaign]")
         assert json.loads(rec.metadata["calibration"])["source"] == "nominal"
         assert rec.metadata["firmware_build_id"].startswith("fin-sim")
-        cycles = set(rec.samples["cycle"].tolist())
+        cycles = set(rec.sample_rows()["cycle"].tolist())
         assert {1, 2, 3, 4} <= cycles
         link = rec.messages["/fin/link"][-1]  # lockstep: nothing lost, nothing dropped, at the default threshold
         assert entry.samples_lost == 0 and link.samples_lost == 0 and link.samples_dropped_device == 0
-        assert link.samples_received == link.samples_expected == len(rec.samples)
+        assert link.samples_received == link.samples_expected == len(rec.sample_rows())
         assert link.crc == 0 and link.sequence_gap == 0
-        assert np.all(np.diff(rec.sample_index) == 1)
+        assert np.all(np.diff(rec.index) == 1)
     return state
 
 
@@ -91,8 +91,8 @@ def test_same_seed_same_samples_and_no_loss_at_max_speed(tmp_path: Path) -> None
         assert r.returncode == 0, r.stderr
     first, second = _check_dir(tmp_path / "a", 6), _check_dir(tmp_path / "b", 6)
     for gait_id, entry in first.gaits.items():
-        a = recording.read(tmp_path / "a" / entry.file, with_raw=False)
-        b = recording.read(tmp_path / "b" / second.gaits[gait_id].file, with_raw=False)
+        a = read_recording(tmp_path / "a" / entry.file, validate=True)
+        b = read_recording(tmp_path / "b" / second.gaits[gait_id].file, validate=True)
         assert np.array_equal(a.sample_index, b.sample_index)
         assert np.array_equal(a.samples, b.samples)  # every decoded field of every sample
         assert entry.attempts == 1 and second.gaits[gait_id].attempts == 1  # no retry, no reconnect

@@ -22,7 +22,6 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from domain.tables import GRID_POINTS  # noqa: E402
 from analysis.models import FAMILIES  # noqa: E402
 from analysis.models.artifacts import model_paths, save_model  # noqa: E402
 from analysis.models.data import load_material  # noqa: E402
@@ -30,6 +29,7 @@ from analysis.models.evaluate import evaluate, ranking, to_markdown, to_text  # 
 from analysis.models.interpolate import predict_grid  # noqa: E402
 from analysis.models.predict import ForwardModel  # noqa: E402
 from analysis.models.training import TrainSettings, torch_threads, train  # noqa: E402
+from domain.tables import GRID_POINTS  # noqa: E402
 from tests.analysis.synthetic_dataset import MATERIALS, write_synthetic_dataset  # noqa: E402
 
 

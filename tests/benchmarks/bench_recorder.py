@@ -12,7 +12,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from bench.campaign import Gait, GaitStep  # noqa: E402
-from bench.recorder import GaitRecorder  # noqa: E402
+from domain.recording.writer import GaitRecorder  # noqa: E402
 from protocol.framing import FrameDecoder, FrameEncoder  # noqa: E402
 from protocol.messages import SAMPLE_DTYPE, Event, EventKind, Heartbeat, Samples, State, Status  # noqa: E402
 

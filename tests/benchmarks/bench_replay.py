@@ -29,8 +29,9 @@ from mcap.writer import CompressionType, Writer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from bench import campaign_dir, schemas  # noqa: E402
+from bench import campaign_dir  # noqa: E402
 from bench.transport import open_link  # noqa: E402
+from domain.recording import schemas  # noqa: E402
 from protocol.framing import FrameDecoder  # noqa: E402
 from protocol.messages import Event, Samples, Status  # noqa: E402
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from bench import journal as jn
-from bench import recording
-from bench.recorder import sha256_of
+from domain.recording.reader import read_recording
+from domain.recording.writer import sha256_of
 from protocol.framing import FrameDecoder
 from protocol.messages import EventKind, Samples
 
@@ -54,16 +54,16 @@ def finbench(*args: str, cwd: Path, timeout: float = 600) -> subprocess.Complete
 
 def samples_by_index(path: Path) -> dict[int, bytes]:
     """Sample index -> the sample row's bytes, for one recording."""
-    rec = recording.read(path, with_raw=False)
-    return {int(i): row.tobytes() for i, row in zip(rec.sample_index, rec.samples, strict=True)}
+    rec = read_recording(path, validate=True)
+    return {int(i): row.tobytes() for i, row in zip(rec.index, rec.sample_rows(), strict=True)}
 
 
 def check_recording(path: Path, max_loss: float) -> dict[str, int]:
     """Checks one done gait's file: link counts agree with the sample gaps, the loss inside the gait is within the
     threshold, and the decoded samples equal a fresh decode of the raw bytes the file holds. Returns /fin/link."""
-    rec = recording.read(path)
+    rec = read_recording(path, wire=True, validate=True)
     link = rec.messages["/fin/link"][-1]
-    idx = rec.sample_index.astype(np.int64)
+    idx = rec.index.astype(np.int64)
     assert len(idx) == link.samples_received
     expected = int(idx[-1] - idx[0] + 1)
     assert link.samples_expected == expected and link.samples_lost == expected - len(idx)
@@ -74,11 +74,11 @@ def check_recording(path: Path, max_loss: float) -> dict[str, int]:
     inside = int(np.count_nonzero((idx >= lo) & (idx <= hi)))
     assert (hi - lo + 1 - inside) / (hi - lo + 1) <= max_loss, path.name
     decoder, fresh = FrameDecoder(), {}
-    for frame in decoder.feed(rec.raw["rx"]):
+    for frame in decoder.feed(rec.wire_bytes("rx")):
         if isinstance(frame.message, Samples):
             for k, row in enumerate(frame.message.samples):
                 fresh[frame.message.first_index + k] = row.tobytes()
-    mine = {int(i): row.tobytes() for i, row in zip(rec.sample_index, rec.samples, strict=True)}
+    mine = {int(i): row.tobytes() for i, row in zip(rec.index, rec.sample_rows(), strict=True)}
     # frames read before the gait's tap was set (queued while the previous command waited) are not in its raw bytes
     common = mine.keys() & fresh.keys()
     assert len(common) >= 0.9 * len(mine), f"{path.name}: raw bytes hold {len(common)} of {len(mine)} samples"

@@ -11,7 +11,7 @@ from helpers import check_recording, done_checksums, finbench, samples_by_index,
 
 from analysis.dataset import extract_all, find_recordings
 from bench import journal as jn
-from bench import recording
+from domain.recording.reader import read_recording
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 BASE = "sim://rigid?seed=7&speed=max"
@@ -81,7 +81,7 @@ def test_campaign_under_fault(tmp_path: Path, fault: str, clean_run: Path, figur
             data_lost += sum(1 for i, row in mine.items() if clean.get(i) != row)
             assert mine == clean, e.gait_id
     for evidence in sorted((out / "failed").glob("*.mcap")):  # failed attempts count their link errors too
-        link = recording.read(evidence, with_raw=False).messages["/fin/link"][-1]
+        link = read_recording(evidence, validate=True).messages["/fin/link"][-1]
         link_errors += link.crc + link.framing + link.length + link.sequence_gap
     if "ber" in options or "drop" in options or "dup" in options:
         assert link_errors > 0, "byte faults were injected but no recording counted a link error"

@@ -8,9 +8,9 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from analysis.recordings import read_recording
 from bench.cli import main
 from bench.transport import fin_sim_path
+from domain.recording.reader import read_recording
 
 pytestmark = pytest.mark.skipif(not fin_sim_path().exists(), reason="fin-sim not built (make -C firmware host)")
 

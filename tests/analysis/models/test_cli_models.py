@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from domain.tables import GRID_POINTS
 from analysis.models import FAMILIES
 from analysis.models.evaluate import evaluate, ranking, to_markdown, to_text
 from bench.cli import main
+from domain.tables import GRID_POINTS
 
 
 @pytest.fixture(scope="module")

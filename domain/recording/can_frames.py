@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -10,9 +11,19 @@ from mcap.reader import make_reader
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
-from bench.transport.can_bus import CapturedFrame
-
 TOPIC = "/can/frames"
+
+
+@dataclass(frozen=True)
+class CapturedFrame:
+    """One CAN frame seen on the bus: wall time (s), direction ('rx' from a node, 'tx' from this host), id, data."""
+
+    timestamp: float
+    direction: str
+    can_id: int
+    data: bytes
+    fd: bool
+
 _F = descriptor_pb2.FieldDescriptorProto
 _FIELDS = [("timestamp_ns", _F.TYPE_UINT64), ("direction", _F.TYPE_STRING), ("can_id", _F.TYPE_UINT32),
            ("data", _F.TYPE_BYTES), ("fd", _F.TYPE_BOOL), ("extended", _F.TYPE_BOOL)]

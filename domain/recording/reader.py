@@ -1,8 +1,8 @@
-"""The one reader of per-gait MCAP recordings (docs/architecture.md): samples as numpy, side channels, wire bytes.
+"""The recording reader, the only one (docs/architecture.md): samples as numpy, side channels, wire bytes.
 
 Extraction reads the default topic set fast; `wire=True` adds every raw byte chunk with its host log time (replay),
 `validate=True` reads every message and checks the counts against the file's summary (the bench's integrity check),
-`recover=True` reads a truncated file as far as its last complete chunk. bench.recording wraps this module.
+`recover=True` reads a truncated file as far as its last complete chunk.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from domain.recording import FORMAT_VERSION, METADATA_NAME
 from protocol.messages import SAMPLE_DTYPE
 
-METADATA_NAME = "finbench"
 #: the topics extraction reads (the raw byte channels are for replay)
 TOPICS = ("/fin/samples", "/fin/events", "/fin/truth", "/fin/tare", "/fin/link", "/fin/gait")
 WIRE_TOPICS = ("/raw/tx", "/raw/rx")
@@ -233,6 +233,19 @@ def _read_recover(path: Path, col: _Collector, topics: list[str] | None) -> dict
     return meta
 
 
+def _check_format(path: Path, meta: dict[str, str]) -> None:
+    """Refuse a recording of a newer format than this reader knows (no key: version 1, the first format)."""
+    text = meta.get("recording_format", "1")
+    try:
+        version = int(text)
+    except ValueError:
+        raise RecordingError(f"{path}: recording_format {text!r} is not a version number; the file is damaged: "
+                             "re-run this gait") from None
+    if version > FORMAT_VERSION:
+        raise RecordingError(f"{path}: recording format {version} is newer than this finbench reads "
+                             f"({FORMAT_VERSION}); upgrade finbench to read it")
+
+
 def read_recording(path: str | Path, recover: bool = False, *, wire: bool = False, validate: bool = False,
                    attachments: bool = False, topics: Iterable[str] | None = None) -> Recording:
     """Read a recording; raise RecordingError (one line, naming file and fix) if it is unusable.
@@ -265,6 +278,7 @@ def read_recording(path: str | Path, recover: bool = False, *, wire: bool = Fals
         raise RecordingError(
             f"{path}: no '{METADATA_NAME}' metadata: not a finbench recording (made by another tool?)"
         )
+    _check_format(path, meta)
     index, t_us, raw = _samples(col.blocks)
     gait = col.gait or json.loads(meta.get("gait", "{}"))
     return Recording(path, meta, gait, index, t_us, raw, col.events, col.tare, col.truth, col.link, recover,

@@ -1,4 +1,5 @@
-"""Per-gait MCAP recorder: protobuf channels, metadata and attachment, written to a partial name, fsynced, renamed."""
+"""The recording writer: one gait (or one closed loop) per MCAP file, protobuf channels, metadata, attachments;
+written to a partial name, fsynced, renamed."""
 
 from __future__ import annotations
 
@@ -15,18 +16,19 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
-from bench import __version__, can_schema, schemas
+from domain import __version__
+from domain.gait import Gait
+from domain.recording import FORMAT_VERSION, METADATA_NAME, can_frames, schemas
 from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR, SAMPLE_DTYPE, EventKind, FaultFlag, State
 
 CHUNK_SIZE = 64 * 1024  #: small chunks bound what a crash can lose (DESIGN.md section 5)
-METADATA_NAME = "finbench"
 
 
 def session_metadata(info: Any, device_url: str, calibration: dict[str, Any]) -> dict[str, Any]:
     """What every recording says of its session: protocol, device (its INFO, None if none came), calibration,
     software, host and start time. Callers add what they recorded (the gait, a closed loop's settings)."""
     return {
-        "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
+        "recording_format": str(FORMAT_VERSION), "protocol_version": f"{PROTOCOL_MAJOR}.{PROTOCOL_MINOR}",
         "firmware_build_id": info.firmware_build_id if info else "", "device_id": info.device_id if info else "",
         "device_info": info.to_dict() if info else {}, "device_url": device_url, "calibration": calibration,
         "software_version": __version__, "host": socket.gethostname(),
@@ -83,7 +85,7 @@ class GaitRecorder:
                 schema_ids[name] = register_schema(self._w, schemas.CLASSES[name])
             self._channels[topic] = self._w.register_channel(topic, "protobuf", schema_ids[name])
         self._raw_offset = {"/raw/tx": 0, "/raw/rx": 0}
-        self._seq: dict[str, int] = dict.fromkeys([*schemas.TOPICS, can_schema.TOPIC], 0)
+        self._seq: dict[str, int] = dict.fromkeys([*schemas.TOPICS, can_frames.TOPIC], 0)
         strings = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
         self._w.add_metadata(METADATA_NAME, strings)
         for name, (media_type, data) in (attachments or {}).items():
@@ -99,15 +101,15 @@ class GaitRecorder:
                             log_time_ns if publish_time_ns is None else publish_time_ns, self._seq[topic])
 
     def can_frame(self, frame: Any, log_time_ns: int) -> None:
-        """One raw CAN frame seen on the bus (a bench.transport.can_bus.CapturedFrame), for can-export.
+        """One raw CAN frame seen on the bus (a domain.recording.can_frames.CapturedFrame), for can-export.
 
         The /can/frames channel is registered on the first frame, so serial recordings do not carry it.
         """
-        if can_schema.TOPIC not in self._channels:
-            self._channels[can_schema.TOPIC] = can_schema.register(self._w)
-        self._seq[can_schema.TOPIC] += 1
-        self._w.add_message(self._channels[can_schema.TOPIC], log_time_ns, can_schema.encode(frame), log_time_ns,
-                            self._seq[can_schema.TOPIC])
+        if can_frames.TOPIC not in self._channels:
+            self._channels[can_frames.TOPIC] = can_frames.register(self._w)
+        self._seq[can_frames.TOPIC] += 1
+        self._w.add_message(self._channels[can_frames.TOPIC], log_time_ns, can_frames.encode(frame), log_time_ns,
+                            self._seq[can_frames.TOPIC])
 
     def raw(self, direction: str, data: bytes, log_time_ns: int) -> None:
         """Bytes as written to (`tx`) or read from (`rx`) the device, in the chunks they moved in."""
@@ -145,15 +147,13 @@ class GaitRecorder:
         self._put("/fin/truth", schemas.Truth(**fields), log_time_ns)
 
     def gait(self, step: dict[str, Any], cycles: int, log_time_ns: int) -> None:
-        """The commanded gait (a GaitStep.to_dict()) and its attainable-region decision."""
-        g, req = step["gait"], step["requested"]
+        """The commanded gait and its attainable-region decision: a campaign step's JSON form (GaitStep.to_dict())."""
+        requested = Gait.from_dict(step["requested"])
         self._put("/fin/gait", schemas.Gait(
-            index=step["index"], gait_id=step["gait_id"], frequency_hz=g["frequency_hz"],
-            stroke_amplitude_deg=g["stroke_amplitude_deg"], pitch_amplitude_deg=g["pitch_amplitude_deg"],
-            stroke_pitch_offset_deg=g["stroke_pitch_offset_deg"], direction=g["direction"], cycles=cycles,
+            index=step["index"], gait_id=step["gait_id"], **Gait.from_dict(step["gait"]).to_dict(), cycles=cycles,
             attainable=step["attainable"], policy=step["policy"], action=step["action"],
-            requested_stroke_amplitude_deg=req["stroke_amplitude_deg"],
-            requested_pitch_amplitude_deg=req["pitch_amplitude_deg"]), log_time_ns)
+            requested_stroke_amplitude_deg=requested.stroke_amplitude_deg,
+            requested_pitch_amplitude_deg=requested.pitch_amplitude_deg), log_time_ns)
 
     def link_stats(self, stats: dict[str, int], log_time_ns: int) -> None:
         """Decoder error counts and sample accounting (keys: the LinkStats fields; missing ones are 0)."""
