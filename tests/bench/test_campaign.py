@@ -79,7 +79,7 @@ def test_blocked_order_groups_frequencies_ascending_keeping_table_order_within()
 def test_backward_twins_follow_their_forward_gait() -> None:
     steps = cp.plan(cp.parse(MINIMAL + '[grid]\ndirections = ["forward", "backward"]\n'))
     assert len(steps) == 1728
-    assert steps[1].gait.direction == "backward" and steps[1].gait_id.endswith("_bwd")
+    assert steps[1].gait.direction_name == "backward" and steps[1].gait_id.endswith("_bwd")
     assert (steps[0].gait.frequency_hz, steps[0].gait.stroke_amplitude_deg) == (
         steps[1].gait.frequency_hz, steps[1].gait.stroke_amplitude_deg)
 

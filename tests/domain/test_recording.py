@@ -102,7 +102,7 @@ def test_writer_killed_before_finish_leaves_no_final_file(tmp_path: Path) -> Non
     code = (
         "import os, signal, sys\n"
         "sys.path.insert(0, sys.argv[2])\n"
-        "from tests.bench.test_recorder import _blocks, META\n"
+        "from tests.domain.test_recording import _blocks, META\n"
         "from domain.recording.writer import GaitRecorder\n"
         "rec = GaitRecorder(sys.argv[1], 'g0001_killed', META)\n"
         "for b in _blocks(3000):\n"
