@@ -25,6 +25,6 @@ def test_channels_are_the_sensor_fields_of_the_sample_in_wire_order() -> None:
 def test_nominal_scaling_comes_from_the_channel_table() -> None:
     cal = nominal()
     assert set(cal.channels) == set(channels.FIELDS)
-    assert cal.channels["load_x"].to_units(32768 + 65536 // 20) == pytest.approx(1.0, abs=3.1e-4)  # +/-10 N: one count 0.3 mN
+    assert cal.channels["load_x"].to_units(32768 + 65536 // 20) == pytest.approx(1.0, abs=3.1e-4)  # 1 count: 0.3 mN
     assert cal.channels["supply"].to_units(65536) == pytest.approx(6.6)
     assert channels.TARE_FIELDS == {"load_x": "offset_x", "load_y": "offset_y", "load_z": "offset_z"}
