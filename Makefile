@@ -36,6 +36,7 @@ reliability-ci: setup
 
 generate: venv
 	$(BIN)/python -m protocol.codegen
+	$(BIN)/python -m domain.codegen
 
 bench: setup
 	@for b in tests/benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
