@@ -17,6 +17,7 @@ from analysis.fom import figure_of_merit, tip_speed
 from analysis.inverse.forward import ForwardModel, load_forward_model
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes
 from analysis.inverse.search import SearchConfig, Selector
+from domain.materials import MATERIALS
 
 REQUESTS_DRAWN, REQUESTS_DROPPED = 1010, 10
 REQUEST_LIMIT_N = 1.2
@@ -64,7 +65,7 @@ class SweepSpec:
 
     models: str = "analytic"
     family: str = "dnn"
-    materials: tuple[str, ...] = ("rigid", "pdms-1-10", "pdms-1-20")
+    materials: tuple[str, ...] = MATERIALS
     request_sets: tuple[str, ...] = ("random", "normal")
     algorithm: str = "gps"
     weight_step: float = 0.05

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
+from domain.materials import MATERIALS
 
 #: a subset of the paper's table with every gait's backward twin (so negative thrust requests can be met):
 #: 5 x 4 x 3 x 2 x 2 = 240 gaits per fin, about 40 s each on the simulated bench at speed=max

@@ -17,6 +17,7 @@ from analysis.report import figures, tables
 from analysis.report.conclusions import Conclusion, conclusions
 from analysis.report.grid import FREQUENCY_ROWS_HZ, OFFSET_FIGURE_FREQUENCY_HZ, OFFSET_ROWS_DEG
 from analysis.report.inputs import ReportInputs
+from domain.attainable import describe
 
 CSS = """body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.5em;font-size:13px}th,td{border:1px solid #bbb;padding:3px 7px}
@@ -103,7 +104,7 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
                           fig_dir / f"{name}_fom_offsets.png")),
         ]
         text = [f"Source: {src.label}. Axes are commanded amplitudes; the white dashed lines are Eq. 1's limits "
-                f"(stroke < 97 - 30 f, pitch < 75 - 26 f): the attainable region lies below and left of them."]
+                f"({describe()}): the attainable region lies below and left of them."]
         if grid is not None:
             text.append("Model contours: thrust and power predicted for every 1° of stroke and pitch; v for the "
                         "figure of merit from the measured stroke amplitude interpolated from the dataset "

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from analysis.report.inputs import material_label  # noqa: E402
+from domain.attainable import describe, limits  # noqa: E402
 
 X_LABEL = "commanded stroke amplitude Φ (deg)"
 Y_LABEL = "commanded pitch amplitude Θ (deg)"
@@ -59,16 +60,17 @@ def grid_source(grid: pd.DataFrame, family: str) -> Source:
 
 
 def attainable_limits(frequency_hz: float) -> tuple[float, float]:
-    """Eq. 1's limits at a frequency: (stroke < 97 - 30 f, pitch < 75 - 26 f) in degrees."""
-    return 97.0 - 30.0 * frequency_hz, 75.0 - 26.0 * frequency_hz
+    """Eq. 1's (stroke, pitch) limits at a frequency, in degrees (domain.attainable)."""
+    s_max, p_max = limits(frequency_hz)
+    return float(s_max), float(p_max)
 
 
 def draw_boundary(ax: Axes, frequency_hz: float) -> None:
-    """Eq. 1's attainable region at `frequency_hz`: the corner stroke < 97 - 30 f, pitch < 75 - 26 f (dashed)."""
+    """Eq. 1's attainable region at `frequency_hz`: the corner of its stroke and pitch limits (dashed)."""
     s_max, p_max = attainable_limits(frequency_hz)
     top = AMPLITUDE_MAX_DEG
     kw = {"color": "white", "lw": 1.6, "ls": "--"}
-    label = "Eq. 1 attainable limit (stroke < 97 - 30 f, pitch < 75 - 26 f)"
+    label = f"Eq. 1 attainable limit ({describe()})"
     if s_max <= top:
         ax.plot([s_max, s_max], [0, min(p_max, top)], **kw, label=label)
         label = None

@@ -12,21 +12,16 @@ import pandas as pd
 
 from analysis.dataset import DatasetError, dataset_checksum, read_meta, read_table
 from analysis.fom import add_fom_columns, r_tip_from
+from domain import materials
 
 #: the report's materials in display order; any other material in a dataset follows, sorted
-MATERIAL_ORDER = ("rigid", "pdms-1-10", "pdms-1-20")
-MATERIAL_LABELS = {"rigid": "rigid nylon", "pdms-1-10": "PDMS 1:10", "pdms-1-20": "PDMS 1:20"}
+material_label = materials.label  #: a material's name for people (PDMS 1:10 for pdms-1-10)
 
 
-def material_label(material: str) -> str:
-    """A material's name for people (PDMS 1:10 for pdms-1-10)."""
-    return MATERIAL_LABELS.get(material, material)
-
-
-def ordered_materials(materials: list[str] | pd.Series) -> list[str]:
-    """Materials in the report's order: rigid, PDMS 1:10, PDMS 1:20, then any other sorted."""
-    present = set(materials)
-    return [m for m in MATERIAL_ORDER if m in present] + sorted(present - set(MATERIAL_ORDER))
+def ordered_materials(present: list[str] | pd.Series) -> list[str]:
+    """Materials in the report's order: the known ones stiffest first (rigid, PDMS 1:10, PDMS 1:20), then any other
+    sorted."""
+    return materials.ordered(present)
 
 
 def software_version() -> str:

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.kinematics import commanded_angles, pitch_phase_deg
-from domain.attainable import attainable
+from domain.attainable import attainable, limits
 from domain.gait import GAIT_COLUMNS
 from domain.tables import paper_table
 
@@ -54,7 +54,7 @@ def truth(gaits: pd.DataFrame, material: str) -> Truth:
     pitch = gaits.pitch_amplitude_deg.to_numpy(float)
     offset = gaits.stroke_pitch_offset_deg.to_numpy(float)
     backward = gaits.direction.to_numpy(float)
-    s_max, p_max = 97.0 - 30.0 * f, 75.0 - 26.0 * f
+    s_max, p_max = limits(f)
     s_a = np.maximum(_softmin(stroke, s_max) * stroke / np.maximum(stroke, 1e-9), 0.0)
     p_a = np.maximum(_softmin(pitch, p_max) * pitch / np.maximum(pitch, 1e-9), 0.0)
     u = f * np.radians(s_a)

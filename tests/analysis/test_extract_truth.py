@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from analysis.dataset import extract_all, find_recordings
+from domain.materials import MATERIALS
 from tests.analysis.sim_campaign import campaign_text, run_campaign
-
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
 
 
 @pytest.fixture(scope="module")

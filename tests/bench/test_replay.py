@@ -12,6 +12,7 @@ import pytest
 from mcap.reader import make_reader
 
 from bench.transport import TransportError, open_link
+from domain.materials import MATERIALS
 from domain.recording.reader import read_recording
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,7 +48,7 @@ def assert_same_recordings(original: Path, replayed: Path) -> int:
 
 def test_sample_recordings_exist_within_budget() -> None:
     materials = {p.parent.name for p in CAMPAIGNS}
-    assert materials == {"rigid", "pdms-1-10", "pdms-1-20"}
+    assert materials == set(MATERIALS)
     size = sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file())
     assert size < BUDGET_BYTES, f"recordings/ is {size / 1e6:.1f} MB, over its budget"
     gaits = [read_recording(p).gait for p in SAMPLES.glob("*/*/*.mcap")]

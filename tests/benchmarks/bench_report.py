@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from click.testing import CliRunner  # noqa: E402
 
 from analysis.cli_report import report  # noqa: E402
+from domain.materials import MATERIALS  # noqa: E402
 from tests.analysis.sim_campaign import campaign_text, run_campaign  # noqa: E402
 
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
 GRID = dict(stroke=[0, 15, 25, 32.5, 40, 55], pitch=[0, 15, 25, 32, 38, 55], freq=[1.5, 2.0], offset=[-22.5, 0, 45])
 
 

@@ -16,11 +16,11 @@ from pathlib import Path
 import pytest
 
 from analysis.fom import figure_of_merit, tip_speed
+from domain.materials import MATERIALS
 
 ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE = ROOT / "firmware"
 OUT = FIRMWARE / "build" / "calibration"
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
 TARGET_MAX_THRUST = {"rigid": 1.2, "pdms-1-10": 2.1, "pdms-1-20": 1.6}  # paper, N
 TARGET_MAX_THRUST_2HZ_SPO0 = {"rigid": 1.1, "pdms-1-10": 1.6, "pdms-1-20": 1.5}  # paper section 4 (contours), N
 Row = dict[str, float | str]

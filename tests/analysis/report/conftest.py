@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 from domain.gait import GAIT_COLUMNS
+from domain.materials import MATERIALS
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
 
-MATERIALS = ("rigid", "pdms-1-10", "pdms-1-20")
 GRID = {"frequency_hz": (1.5, 2.0), "stroke_amplitude_deg": (0.0, 15.0, 32.5, 55.0),
         "pitch_amplitude_deg": (0.0, 15.0, 32.0, 55.0), "stroke_pitch_offset_deg": (-22.5, 0.0, 45.0),
         "direction": (0,)}

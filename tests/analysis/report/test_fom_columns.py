@@ -13,7 +13,7 @@ def _three_gaits() -> pd.DataFrame:
     return pd.DataFrame({
         "frequency_hz": [2.0, 1.5, 1.0],
         "stroke_amplitude_deg": [40.0, 55.0, 15.0],  # commanded
-        "measured_stroke_amplitude_deg": [35.0, 30.0, 14.0],  # gait 2 is far outside Eq. 1 (97 - 30 * 1.5 = 52)
+        "measured_stroke_amplitude_deg": [35.0, 30.0, 14.0],  # gait 2 is far outside Eq. 1 (stroke limit 52 at 1.5 Hz)
         "thrust_n": [1.2, 0.9, -0.2],
         "power_w": [6.0, 7.5, 2.0],
     })

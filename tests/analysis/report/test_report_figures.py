@@ -12,8 +12,9 @@ from matplotlib.figure import Figure
 from analysis.report import figures
 from analysis.report.grid import add_grid_fom, measured_stroke_estimate, slice_gaits, slice_points
 from analysis.report.inputs import load_inputs
+from domain.materials import MATERIALS
 
-MATS = ["rigid", "pdms-1-10", "pdms-1-20"]
+MATS = list(MATERIALS)
 
 
 def _panels_and_bars(fig: Figure) -> tuple[list, list]:
