@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import tomllib
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -187,7 +187,7 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     device = device_override or r.string(c, "campaign.device", None)
     grid = {k: r.number_list(gr, f"grid.{k}", list(PAPER_GRID[k])) for k in PAPER_GRID}
     _check_grid_ranges(grid, source)
-    directions = tuple(r.string_list(gr, "grid.directions", ["forward"], DIRECTIONS))
+    directions = tuple(r.string_list(gr, "grid.directions", list(D["directions"]), DIRECTIONS))
     checklist = tuple(r.string_list(ck, "checklist.items", list(DEFAULT_CHECKLIST), None))
     return Campaign(
         campaign_id=r.string(c, "campaign.id", f"{material}-{fin_id}"),
@@ -195,26 +195,27 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         fin_id=fin_id,
         operator=r.string(c, "campaign.operator", None),
         device=device,
-        sample_rate_hz=r.integer(s, "sampling.sample_rate_hz", 1000, 10, 2000),
-        block_samples=r.integer(s, "sampling.block_samples", 20, 1, 40),
-        watchdog_ms=r.integer(s, "sampling.watchdog_ms", 1000, 20, 10000),
-        cycles=r.integer(gt, "gait.cycles", 10, 1, 1000),
-        settle_s=r.number(gt, "gait.settle_s", 0.5, 0.0, 60.0),
-        rest_s=r.number(gt, "gait.rest_s", 2.0, 0.0, 600.0),
-        retries=r.integer(gt, "gait.retries", 2, 0, 20),
-        max_sample_loss=r.number(gt, "gait.max_sample_loss", 0.001, 0.0, 1.0),
-        tare_policy=r.choice(t, "tare.policy", TARE_POLICIES, "every_gait"),
-        tare_every_n=r.integer(t, "tare.every_n", 1, 1, 100000),
-        tare_samples=r.integer(t, "tare.samples", 500, 1, 10000),
+        sample_rate_hz=r.integer(s, "sampling.sample_rate_hz", D["sample_rate_hz"],
+                                 *_limit("CONFIGURE", "sample_rate_hz")),
+        block_samples=r.integer(s, "sampling.block_samples", D["block_samples"], *_limit("CONFIGURE", "block_samples")),
+        watchdog_ms=r.integer(s, "sampling.watchdog_ms", D["watchdog_ms"], *_limit("CONFIGURE", "watchdog_ms")),
+        cycles=r.integer(gt, "gait.cycles", D["cycles"], 1, int(_limit("SET_GAIT", "cycles")[1])),
+        settle_s=r.number(gt, "gait.settle_s", D["settle_s"], 0.0, 60.0),
+        rest_s=r.number(gt, "gait.rest_s", D["rest_s"], 0.0, 600.0),
+        retries=r.integer(gt, "gait.retries", D["retries"], 0, 20),
+        max_sample_loss=r.number(gt, "gait.max_sample_loss", D["max_sample_loss"], 0.0, 1.0),
+        tare_policy=r.choice(t, "tare.policy", TARE_POLICIES, D["tare_policy"]),
+        tare_every_n=r.integer(t, "tare.every_n", D["tare_every_n"], 1, 100000),
+        tare_samples=r.integer(t, "tare.samples", D["tare_samples"], *_limit("TARE", "samples")),
         grid=grid,
         directions=directions,
-        order=r.choice(o, "order.mode", ORDERS, "table"),
-        seed=r.integer(o, "order.seed", 0, 0, 2**63 - 1),
-        attainable_policy=r.choice(a, "attainable.policy", ATTAINABLE_POLICIES, "run"),
-        clip_margin_deg=r.number(a, "attainable.clip_margin_deg", 0.5, 0.0, 30.0),
-        calibration_file=r.string(cal, "calibration.file", ""),
-        calibration_max_age_days=r.number(cal, "calibration.max_age_days", 30.0, 0.0, 36500.0),
-        calibration_on_stale=r.choice(cal, "calibration.on_stale", STALE_ACTIONS, "warn"),
+        order=r.choice(o, "order.mode", ORDERS, D["order"]),
+        seed=r.integer(o, "order.seed", D["seed"], 0, 2**63 - 1),
+        attainable_policy=r.choice(a, "attainable.policy", ATTAINABLE_POLICIES, D["attainable_policy"]),
+        clip_margin_deg=r.number(a, "attainable.clip_margin_deg", D["clip_margin_deg"], 0.0, 30.0),
+        calibration_file=r.string(cal, "calibration.file", D["calibration_file"]),
+        calibration_max_age_days=r.number(cal, "calibration.max_age_days", D["calibration_max_age_days"], 0.0, 36500.0),
+        calibration_on_stale=r.choice(cal, "calibration.on_stale", STALE_ACTIONS, D["calibration_on_stale"]),
         checklist=checklist,
         source_path=source,
         source_text=text,
@@ -223,6 +224,14 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
 
 #: grid key -> the device's (low, high) for it: protocol/definition.toml's SET_GAIT limits
 _GRID_LIMITS = {key: LIMITS[("SET_GAIT", key)] for key in PAPER_GRID}
+#: every Campaign field's default: the one place they are written is the dataclass above
+D: dict[str, Any] = {f.name: f.default for f in fields(Campaign) if f.default is not MISSING}
+
+
+def _limit(message: str, field_name: str) -> tuple[int, int]:
+    """A CONFIGURE / TARE / SET_GAIT field's (low, high) from the protocol definition."""
+    lo, hi = LIMITS[(message, field_name)]
+    return int(lo or 0), int(hi or 0)
 
 
 def _check_grid_ranges(grid: dict[str, list[float]], source: str) -> None:

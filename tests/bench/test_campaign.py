@@ -129,3 +129,20 @@ def test_device_override_and_checksum() -> None:
     config = cp.parse(MINIMAL, "m.toml", device_override="/dev/ttyACM3")
     assert config.device == "/dev/ttyACM3"
     assert config.source_sha256 == cp.parse(MINIMAL).source_sha256 != cp.parse(MINIMAL + "\n").source_sha256
+
+
+def test_the_commented_template_states_every_default_as_the_campaign_type_has_it() -> None:
+    config = cp.parse(template_text(), "template.toml")
+    for key, default in cp.D.items():
+        if key not in ("checklist", "source_path", "source_text", "calibration_file"):
+            assert getattr(config, key) == default, key
+    assert config.grid == {k: list(v) for k, v in cp.PAPER_GRID.items()}
+
+
+def test_sampling_limits_are_the_protocols() -> None:
+    from protocol.messages import LIMITS
+
+    hi = int(LIMITS[("CONFIGURE", "block_samples")][1])
+    assert cp.parse(MINIMAL + f"[sampling]\nblock_samples = {hi}\n").block_samples == hi
+    with pytest.raises(cp.CampaignError, match=rf"block_samples.*\[1, {hi}\]"):
+        cp.parse(MINIMAL + f"[sampling]\nblock_samples = {hi + 1}\n")
