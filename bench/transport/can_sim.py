@@ -7,7 +7,8 @@ from pathlib import Path
 
 from bench.transport.base import TransportError
 from bench.transport.child import PortProcess
-from bench.transport.sim import MATERIALS_DIR, REPO
+from bench.transport.sim import REPO
+from domain.materials import MATERIALS_DIR
 
 FIN_BUS_DEFAULT = REPO / "firmware" / "build" / "fin-bus"
 #: slcan ports served by a running fin-bus: links to them are lockstep (no wall-clock keep-alives)

@@ -16,18 +16,19 @@ from bench.transport.base import Link, TransportError
 from bench.transport.child import PortProcess
 from bench.transport.faults import FAULT_OPTIONS, FaultSpec, open_with_faults, parse_fault_options
 from bench.transport.serial_port import SerialLink
+from domain import materials
+from domain.materials import MATERIALS_DIR
 
 REPO = Path(__file__).resolve().parents[2]
-MATERIALS_DIR = REPO / "firmware" / "sim" / "materials"
 FIN_SIM_DEFAULT = REPO / "firmware" / "build" / "fin-sim"
 
 #: sim:// query options -> fin-sim command-line option
 SIM_OPTIONS = {"seed": "--seed", "speed": "--speed", "grace_ms": "--grace-ms", "window_blocks": "--window-blocks"}
 
 
-def sim_materials(materials_dir: Path = MATERIALS_DIR) -> list[str]:
-    """Material names the simulated bench knows (one TOML file each)."""
-    return sorted(p.stem for p in materials_dir.glob("*.toml"))
+def sim_materials() -> list[str]:
+    """Material names the simulated bench knows (domain.materials: one TOML file each), sorted."""
+    return sorted(materials.names())
 
 
 def fin_sim_path() -> Path:

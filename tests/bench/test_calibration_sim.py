@@ -12,8 +12,8 @@ import pytest
 
 from bench import calibration as cal
 from bench.transport import fin_sim_path
-from bench.transport.sim import MATERIALS_DIR
 from domain.channels import CHANNELS, FIELDS
+from domain.materials import MATERIALS_DIR
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
