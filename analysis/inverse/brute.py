@@ -15,7 +15,7 @@ from analysis.inverse.losses import (
 )
 from analysis.inverse.space import BACKWARD, FORWARD, attainable
 
-#: the paper's interpolation grid axes (analysis.gait_space has the same): amplitudes 0-55 by 1 deg,
+#: the paper's interpolation grid axes (domain.tables has the same): amplitudes 0-55 by 1 deg,
 #: 0.75-2 Hz by 0.125 Hz, offsets -22.5..45 by 5.625 deg
 GRID_AMPLITUDES = np.arange(56, dtype=float)
 GRID_FREQUENCIES = 0.75 + 0.125 * np.arange(11)

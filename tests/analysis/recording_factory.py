@@ -1,4 +1,4 @@
-"""Writes synthetic but real per-gait MCAP recordings (via bench.recorder) whose true values are known."""
+"""Writes synthetic but real per-gait MCAP recordings (via domain.recording.writer) whose true values are known."""
 
 from __future__ import annotations
 
