@@ -6,14 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from domain.channels import CHANNELS
 from domain.recording.writer import GaitRecorder
 from protocol import messages as m
 
-NOMINAL = {
-    "stroke_pot": (270 / 65536, 32768), "pitch_pot": (270 / 65536, 32768),
-    "load_x": (20 / 65536, 32768), "load_y": (20 / 65536, 32768), "load_z": (20 / 65536, 32768),
-    "stroke_current": (10 / 65536, 32768), "pitch_current": (10 / 65536, 32768), "supply": (6.6 / 65536, 0),
-}
+NOMINAL = {c.field: (c.per_count, c.zero_counts) for c in CHANNELS}  #: field -> (gain, offset): the nominal scaling
 CALIBRATION = {"channels": {k: {"gain": g, "offset": o} for k, (g, o) in NOMINAL.items()}}
 
 
