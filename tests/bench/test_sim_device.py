@@ -29,7 +29,7 @@ from protocol.messages import (
 
 pytestmark = pytest.mark.usefixtures("fin_sim")
 
-POT_DEG_PER_COUNT = 270.0 / 65536.0  # nominal scaling, firmware/sim/sensors.toml
+POT_DEG_PER_COUNT = 270.0 / 65536.0  # nominal scaling (domain/channels.toml), restated as the test oracle
 
 
 def gait(f: float = 1.0, stroke: float = 30.0, pitch: float = 20.0, cycles: int = 10,
