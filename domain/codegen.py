@@ -67,6 +67,9 @@ def _channels(chans: tuple[channels.Channel, ...]) -> list[str]:
         "   follow it, checked at compile time in firmware/sim/fin_adc_check.c) and their nominal scaling:",
         "   value = (counts - ZERO_COUNTS) * PER_COUNT. The real board differs a little: calibrate. */",
         f"#define FIN_DOMAIN_ADC_CHANNELS {len(chans)}",
+        "/* X(FIELD) for every channel in wire order, e.g. for tables indexed by channel:",
+        "   #define ZERO(ch) FIN_NOMINAL_##ch##_ZERO_COUNTS, ... {FIN_DOMAIN_ADC_LIST(ZERO)} */",
+        "#define FIN_DOMAIN_ADC_LIST(X) " + " ".join(f"X({c.field.upper()})" for c in chans),
     ]
     for i, c in enumerate(chans):
         up = c.field.upper()

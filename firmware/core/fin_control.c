@@ -4,6 +4,8 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "fin_domain.h"
+
 #define DEG2RAD 0.017453292519943295f
 
 static float scaled(const fin_scale_t *s, uint16_t counts) { return ((float)counts - s->zero_counts) * s->per_count; }
@@ -11,11 +13,12 @@ static float scaled(const fin_scale_t *s, uint16_t counts) { return ((float)coun
 fin_status_t fin_control_default_calib(fin_calib_t *cal)
 {
     if (cal == NULL) return FIN_ERR_ARG;
-    const fin_scale_t pot = {32768.0f, 270.0f / 65536.0f}, cur = {32768.0f, 10.0f / 65536.0f};
-    cal->stroke_pot_deg = pot;
-    cal->pitch_pot_deg = pot;
-    cal->stroke_current_a = cur;
-    cal->pitch_current_a = cur;
+#define NOMINAL(ch) ((fin_scale_t){(float)FIN_NOMINAL_##ch##_ZERO_COUNTS, (float)FIN_NOMINAL_##ch##_PER_COUNT})
+    cal->stroke_pot_deg = NOMINAL(STROKE_POT);
+    cal->pitch_pot_deg = NOMINAL(PITCH_POT);
+    cal->stroke_current_a = NOMINAL(STROKE_CURRENT);
+    cal->pitch_current_a = NOMINAL(PITCH_CURRENT);
+#undef NOMINAL
     return FIN_OK;
 }
 

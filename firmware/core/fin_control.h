@@ -25,7 +25,7 @@ typedef struct {
     fin_pid_t pid[FIN_PORT_ACTUATORS];
 } fin_control_t;
 
-/* Nominal scaling of the bench's sensor board (firmware/sim/sensors.toml uses the same numbers). */
+/* Nominal scaling of the bench's sensor board: FIN_NOMINAL_* of generated/fin_domain.h (domain/channels.toml). */
 fin_status_t fin_control_default_calib(fin_calib_t *cal);
 /* Stroke and pitch PID configurations share dt = control period (seconds) and the voltage limit. */
 fin_status_t fin_control_init(fin_control_t *c, const fin_calib_t *cal, const fin_pid_config_t *stroke,

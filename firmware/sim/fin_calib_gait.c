@@ -4,6 +4,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "fin_domain.h"
+
 #define CG_PI 3.14159265358979323846
 #define D2R (CG_PI / 180.0)
 #define MAX_CYCLES 64
@@ -21,6 +23,13 @@ static double nominal(uint16_t c, double zero, double per)
     return ((double)c - zero) * per;
 }
 
+/* Channel `ch`'s counts in units with the nominal scaling (FIN_NOMINAL_*, generated from domain/channels.toml). */
+#define NOMINAL(ch, counts) nominal((counts), FIN_NOMINAL_##ch##_ZERO_COUNTS, FIN_NOMINAL_##ch##_PER_COUNT)
+static const double LOAD_ZERO[3] = {FIN_NOMINAL_LOAD_X_ZERO_COUNTS, FIN_NOMINAL_LOAD_Y_ZERO_COUNTS,
+                                    FIN_NOMINAL_LOAD_Z_ZERO_COUNTS};
+static const double LOAD_PER[3] = {FIN_NOMINAL_LOAD_X_PER_COUNT, FIN_NOMINAL_LOAD_Y_PER_COUNT,
+                                   FIN_NOMINAL_LOAD_Z_PER_COUNT};
+
 static fin_status_t make_pid(fin_pid_t *pid, double kp, double ki, double kd, double kff, double dt, double vmax)
 {
     fin_pid_config_t c = {(float)kp, (float)ki, (float)kd, (float)kff, (float)dt, 0.01f, (float)vmax, (float)vmax};
@@ -29,13 +38,12 @@ static fin_status_t make_pid(fin_pid_t *pid, double kp, double ki, double kd, do
 
 static void tare(fin_plant_t *pl, const fin_calib_opts_t *o, acc_t *a)
 {
-    const fin_sensor_params_t *s = &pl->m.s;
     long n = (long)(o->tare_s / o->dt_s);
     uint16_t adc[FIN_ADC_CHANNELS];
     for (long i = 0; i < n; i++) {
         fin_plant_step(pl, o->dt_s);
         fin_plant_read_adc(pl, adc);
-        for (int k = 0; k < 3; k++) a->tare[k] += nominal(adc[FIN_ADC_LOAD_X + k], s->load_zero_counts, s->load_n_per_count);
+        for (int k = 0; k < 3; k++) a->tare[k] += nominal(adc[FIN_ADC_LOAD_X + k], LOAD_ZERO[k], LOAD_PER[k]);
     }
     for (int k = 0; k < 3; k++) a->tare[k] = n > 0 ? a->tare[k] / (double)n : 0.0;
 }
@@ -48,7 +56,6 @@ static void extrema(double *mn, double *mx, double v)
 
 static void accumulate(acc_t *a, fin_plant_t *pl, const uint16_t *adc, int cyc, fin_calib_result_t *r)
 {
-    const fin_sensor_params_t *s = &pl->m.s;
     fin_plant_truth_t t;
     fin_plant_truth(pl, &t);
     a->t_sum[cyc] += t.thrust_n;
@@ -56,14 +63,14 @@ static void accumulate(acc_t *a, fin_plant_t *pl, const uint16_t *adc, int cyc, 
     a->n[cyc]++;
     extrema(&a->smin[0], &a->smax[0], t.stroke_deg);
     extrema(&a->pmin[0], &a->pmax[0], t.pitch_deg);
-    extrema(&a->smin[1], &a->smax[1], nominal(adc[FIN_ADC_STROKE_POT], s->pot_zero_counts, s->pot_deg_per_count));
-    extrema(&a->pmin[1], &a->pmax[1], nominal(adc[FIN_ADC_PITCH_POT], s->pot_zero_counts, s->pot_deg_per_count));
+    extrema(&a->smin[1], &a->smax[1], NOMINAL(STROKE_POT, adc[FIN_ADC_STROKE_POT]));
+    extrema(&a->pmin[1], &a->pmax[1], NOMINAL(PITCH_POT, adc[FIN_ADC_PITCH_POT]));
     r->lift_n += t.lift_n;
     r->side_n += t.side_n;
-    a->thr_adc += nominal(adc[FIN_ADC_LOAD_X], s->load_zero_counts, s->load_n_per_count) - a->tare[0];
-    double v = (double)adc[FIN_ADC_SUPPLY] * s->supply_v_per_count;
-    double is = nominal(adc[FIN_ADC_STROKE_CURRENT], s->current_zero_counts, s->current_a_per_count);
-    double ip = nominal(adc[FIN_ADC_PITCH_CURRENT], s->current_zero_counts, s->current_a_per_count);
+    a->thr_adc += NOMINAL(LOAD_X, adc[FIN_ADC_LOAD_X]) - a->tare[0];
+    double v = NOMINAL(SUPPLY, adc[FIN_ADC_SUPPLY]);
+    double is = NOMINAL(STROKE_CURRENT, adc[FIN_ADC_STROKE_CURRENT]);
+    double ip = NOMINAL(PITCH_CURRENT, adc[FIN_ADC_PITCH_CURRENT]);
     a->pow_adc += v * (is + ip);
     a->n_adc++;
     r->stroke_i_peak_a = fmax(r->stroke_i_peak_a, fabs(t.stroke_current_a));
@@ -112,7 +119,6 @@ fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_gait_params_t *gp, co
     if (pl == 0 || gp == 0 || o == 0 || res == 0 || o->last >= MAX_CYCLES || o->first < 1 || o->last < o->first)
         return FIN_ERR_ARG;
     const fin_material_params_t *m = &pl->m.m;
-    const fin_sensor_params_t *s = &pl->m.s;
     fin_gait_t g;
     fin_pid_t pid[2];
     fin_status_t st = fin_gait_start(&g, gp, 0);
@@ -131,8 +137,8 @@ fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_gait_params_t *gp, co
     for (uint64_t t = 0;; t += dt_us) {
         fin_gait_eval(&g, t, &sp);
         if (sp.done) break;
-        double ms = nominal(adc[FIN_ADC_STROKE_POT], s->pot_zero_counts, s->pot_deg_per_count) * D2R;
-        double mp = nominal(adc[FIN_ADC_PITCH_POT], s->pot_zero_counts, s->pot_deg_per_count) * D2R;
+        double ms = NOMINAL(STROKE_POT, adc[FIN_ADC_STROKE_POT]) * D2R;
+        double mp = NOMINAL(PITCH_POT, adc[FIN_ADC_PITCH_POT]) * D2R;
         float vs = 0.0f, vp = 0.0f;
         fin_pid_update(&pid[0], (float)(sp.stroke_deg * D2R), (float)ms, (float)(sp.stroke_rate_dps * D2R), &vs);
         fin_pid_update(&pid[1], (float)(sp.pitch_deg * D2R), (float)mp, (float)(sp.pitch_rate_dps * D2R), &vp);

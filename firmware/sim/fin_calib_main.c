@@ -6,6 +6,7 @@
 #include <time.h>
 
 #include "fin_calib_gait.h"
+#include "fin_domain.h"
 
 static const float STROKES[] = {0.0f, 15.0f, 25.0f, 32.5f, 40.0f, 55.0f};
 static const float PITCHES[] = {0.0f, 15.0f, 25.0f, 32.0f, 38.0f, 55.0f};
@@ -105,7 +106,7 @@ static void write_row(FILE *f, const char *mat, unsigned long long seed, int idx
                       const fin_calib_result_t *r)
 {
     double fr = (double)g->frequency_hz;
-    int att = (double)g->stroke_amplitude_deg < 97.0 - 30.0 * fr && (double)g->pitch_amplitude_deg < 75.0 - 26.0 * fr;
+    int att = fin_domain_attainable(fr, (double)g->stroke_amplitude_deg, (double)g->pitch_amplitude_deg);
     fprintf(f, "%s,%llu,%d,%s,%.1f,%.1f,%.2f,%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.5f,%.5f,%.5f,%.4f,%.5f,%.4f,%.5f,%.4f,"
                "%.4f,%.4f,%.3f,%.3f,%.5f\n",
             mat, seed, idx, g->direction ? "backward" : "forward", (double)g->stroke_amplitude_deg,

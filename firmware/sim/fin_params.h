@@ -18,11 +18,10 @@
     X(pitch_km) X(pitch_r_ohm) X(pitch_eff) X(pitch_j) X(pitch_inl_a) X(pitch_wnl_rad_s) \
     X(pitch_coulomb_frac) X(pitch_kp) X(pitch_ki) X(pitch_kd) X(pitch_kff)
 
-/* Sensor board keys of sensors.toml: nominal ADC scaling (what the bench assumes) and the noise model. */
+/* Sensor board keys of sensors.toml: per-board error and the noise model (the nominal ADC scaling is FIN_NOMINAL_*
+   of core/generated/fin_domain.h, from domain/channels.toml). */
 #define FIN_SENSOR_KEYS(X) \
-    X(adc_bits) X(pot_zero_counts) X(pot_deg_per_count) X(load_zero_counts) X(load_n_per_count) \
-    X(current_zero_counts) X(current_a_per_count) X(supply_v_per_count) \
-    X(board_gain_error) X(board_offset_counts) \
+    X(adc_bits) X(board_gain_error) X(board_offset_counts) \
     X(pot_noise_deg) X(pot_backlash_deg) X(load_noise_n) X(load_crosstalk) X(mount_freq_hz) X(mount_zeta) \
     X(load_drift_n) X(load_drift_tau_s) X(current_noise_a) X(pwm_ripple_a) X(supply_noise_v)
 

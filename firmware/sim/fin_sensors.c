@@ -5,6 +5,15 @@
 
 #define SEN_PI 3.14159265358979323846
 
+/* The nominal scaling every channel's counts are drawn around (generated from domain/channels.toml); the board's
+   true gain and offset deviate from it per seed. */
+#define SEN_ZERO(ch) FIN_NOMINAL_##ch##_ZERO_COUNTS,
+#define SEN_PER(ch) FIN_NOMINAL_##ch##_PER_COUNT,
+static const double NOMINAL_ZERO[FIN_SENSOR_CHANNELS] = {FIN_DOMAIN_ADC_LIST(SEN_ZERO)};
+static const double NOMINAL_PER[FIN_SENSOR_CHANNELS] = {FIN_DOMAIN_ADC_LIST(SEN_PER)};
+#undef SEN_ZERO
+#undef SEN_PER
+
 static double clampd(double x, double lo, double hi)
 {
     return x < lo ? lo : (x > hi ? hi : x);
@@ -13,9 +22,7 @@ static double clampd(double x, double lo, double hi)
 fin_status_t fin_sensors_init(fin_sensors_t *s, const fin_sensor_params_t *p, fin_rng_t *board_rng)
 {
     if (s == 0 || p == 0 || board_rng == 0) return FIN_ERR_ARG;
-    if (!(p->pot_deg_per_count > 0.0) || !(p->load_n_per_count > 0.0) || !(p->current_a_per_count > 0.0) ||
-        !(p->supply_v_per_count > 0.0) || !(p->mount_freq_hz > 0.0) || p->adc_bits < 8.0 || p->adc_bits > 24.0)
-        return FIN_ERR_RANGE;
+    if (!(p->mount_freq_hz > 0.0) || p->adc_bits < 8.0 || p->adc_bits > 24.0) return FIN_ERR_RANGE;
     *s = (fin_sensors_t){0};
     s->p = *p;
     for (int i = 0; i < FIN_SENSOR_CHANNELS; i++) {
@@ -56,10 +63,11 @@ fin_status_t fin_sensors_step(fin_sensors_t *s, const fin_sensor_in_t *in, doubl
     return FIN_OK;
 }
 
-static uint16_t to_counts(const fin_sensors_t *s, int ch, double value, double zero, double per_count)
+/* The counts channel `ch` (FIN_DOMAIN_ADC_* order) reads for a true `value`: nominal scaling, then the board's errors. */
+static uint16_t to_counts(const fin_sensors_t *s, int ch, double value)
 {
     double full = ldexp(1.0, (int)s->p.adc_bits) - 1.0;
-    double c = zero + value / per_count * s->gain[ch] + s->offset[ch];
+    double c = NOMINAL_ZERO[ch] + value / NOMINAL_PER[ch] * s->gain[ch] + s->offset[ch];
     return (uint16_t)clampd(floor(c + 0.5), 0.0, full);
 }
 
@@ -70,20 +78,20 @@ fin_status_t fin_sensors_sample(fin_sensors_t *s, const fin_sensor_in_t *in, fin
     const fin_sensor_params_t *p = &s->p;
     for (int k = 0; k < 2; k++) {
         double deg = s->pot_out[k] + p->pot_noise_deg * fin_rng_normal(rng);
-        out[k] = to_counts(s, k, deg, p->pot_zero_counts, p->pot_deg_per_count);
+        out[FIN_DOMAIN_ADC_STROKE_POT + k] = to_counts(s, FIN_DOMAIN_ADC_STROKE_POT + k, deg);
     }
     for (int a = 0; a < 3; a++) {
         double f = s->drift[a] + p->load_noise_n * fin_rng_normal(rng);
         for (int b = 0; b < 3; b++) f += s->xtalk[a][b] * s->mount_pos[b];
-        out[2 + a] = to_counts(s, 2 + a, f, p->load_zero_counts, p->load_n_per_count);
+        out[FIN_DOMAIN_ADC_LOAD_X + a] = to_counts(s, FIN_DOMAIN_ADC_LOAD_X + a, f);
     }
     for (int k = 0; k < 2; k++) {
         double d = clampd(in->duty[k], 0.0, 1.0);
         double ripple = p->pwm_ripple_a * 4.0 * d * (1.0 - d) * (2.0 * fin_rng_uniform(rng) - 1.0);
         double i = in->i_supply[k] + ripple + p->current_noise_a * fin_rng_normal(rng);
-        out[5 + k] = to_counts(s, 5 + k, i, p->current_zero_counts, p->current_a_per_count);
+        out[FIN_DOMAIN_ADC_STROKE_CURRENT + k] = to_counts(s, FIN_DOMAIN_ADC_STROKE_CURRENT + k, i);
     }
     double v = in->supply_v + p->supply_noise_v * fin_rng_normal(rng);
-    out[7] = to_counts(s, 7, v, 0.0, p->supply_v_per_count);
+    out[FIN_DOMAIN_ADC_SUPPLY] = to_counts(s, FIN_DOMAIN_ADC_SUPPLY, v);
     return FIN_OK;
 }

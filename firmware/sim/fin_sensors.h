@@ -4,10 +4,12 @@
 #define FIN_SENSORS_H
 
 #include <stdint.h>
+#include "fin_domain.h"
 #include "fin_params.h"
 #include "fin_rng.h"
 
-#define FIN_SENSOR_CHANNELS 8
+/* One output per ADC channel, in the domain's channel order (core/generated/fin_domain.h, FIN_DOMAIN_ADC_*). */
+#define FIN_SENSOR_CHANNELS FIN_DOMAIN_ADC_CHANNELS
 
 typedef struct {
     fin_sensor_params_t p;
@@ -31,7 +33,7 @@ typedef struct {
 fin_status_t fin_sensors_init(fin_sensors_t *s, const fin_sensor_params_t *p, fin_rng_t *board_rng);
 /* Advances the mount resonance, drift and backlash by dt. */
 fin_status_t fin_sensors_step(fin_sensors_t *s, const fin_sensor_in_t *in, double dt, fin_rng_t *rng);
-/* Samples all channels (noise drawn from rng) into raw counts, order of FIN_ADC_* in fin_plant.h. */
+/* Samples all channels (noise drawn from rng) into raw counts, FIN_DOMAIN_ADC_* order (= FIN_ADC_*, fin_plant.h). */
 fin_status_t fin_sensors_sample(fin_sensors_t *s, const fin_sensor_in_t *in, fin_rng_t *rng,
                                 uint16_t out[FIN_SENSOR_CHANNELS]);
 

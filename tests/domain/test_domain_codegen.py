@@ -60,6 +60,8 @@ def test_header_carries_the_domain() -> None:
     assert float(d["FIN_DOMAIN_PITCH_LIMIT_SLOPE_DEG_PER_HZ"]) == attainable.PITCH_LIMIT[1]
     assert "97.0 - 30.0 * f" in text and "75.0 - 26.0 * f" in text
     assert int(d["FIN_DOMAIN_ADC_CHANNELS"]) == len(channels.CHANNELS)
+    listed = re.search(r"^#define FIN_DOMAIN_ADC_LIST\(X\) (.*)$", text, re.M)
+    assert listed and listed.group(1) == " ".join(f"X({c.field.upper()})" for c in channels.CHANNELS)
     for i, c in enumerate(channels.CHANNELS):
         up = c.field.upper()
         assert int(d[f"FIN_DOMAIN_ADC_{up}"]) == i

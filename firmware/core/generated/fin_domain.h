@@ -21,6 +21,9 @@ static inline int fin_domain_attainable(double f_hz, double stroke_deg, double p
    follow it, checked at compile time in firmware/sim/fin_adc_check.c) and their nominal scaling:
    value = (counts - ZERO_COUNTS) * PER_COUNT. The real board differs a little: calibrate. */
 #define FIN_DOMAIN_ADC_CHANNELS 8
+/* X(FIELD) for every channel in wire order, e.g. for tables indexed by channel:
+   #define ZERO(ch) FIN_NOMINAL_##ch##_ZERO_COUNTS, ... {FIN_DOMAIN_ADC_LIST(ZERO)} */
+#define FIN_DOMAIN_ADC_LIST(X) X(STROKE_POT) X(PITCH_POT) X(LOAD_X) X(LOAD_Y) X(LOAD_Z) X(STROKE_CURRENT) X(PITCH_CURRENT) X(SUPPLY)
 #define FIN_DOMAIN_ADC_STROKE_POT 0 /* stroke_deg, deg */
 #define FIN_NOMINAL_STROKE_POT_ZERO_COUNTS 32768.0
 #define FIN_NOMINAL_STROKE_POT_PER_COUNT 0.004119873046875 /* deg per count */
