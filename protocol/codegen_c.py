@@ -53,7 +53,13 @@ def _enum_decl(e: Enum) -> list[str]:
     kind = "bits" if e.bitmask else "values"
     lines = [f"/* {e.doc} ({kind}) */", "typedef enum {"]
     lines += [f"    FIN_{e.name.upper()}_{k} = {v}," for k, v in e.values.items()]
-    return lines + [f"}} fin_{e.name}_t;", ""]
+    lines.append(f"}} fin_{e.name}_t;")
+    if e.bitmask:  # every bit of a bitmask enum, e.g. FIN_CHANNEL_ALL: all sample channels on
+        mask = 0
+        for v in e.values.values():
+            mask |= v
+        lines.append(f"#define FIN_{e.name.upper()}_ALL 0x{mask:X}u /* {' | '.join(e.values)} */")
+    return lines + [""]
 
 
 def _struct_decl(s: Struct) -> list[str]:

@@ -30,7 +30,7 @@ fin_status_t fin_limits_check_configure(const fin_msg_configure_t *c)
                          FIN_LIMIT_CONFIGURE_SAMPLE_RATE_HZ_MAX) &&
               in_range_u(c->block_samples, FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MIN, FIN_LIMIT_CONFIGURE_BLOCK_SAMPLES_MAX) &&
               in_range_u(c->watchdog_ms, FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MIN, FIN_LIMIT_CONFIGURE_WATCHDOG_MS_MAX) &&
-              (c->channels & ~0xFFu) == 0;
+              (c->channels & ~FIN_CHANNEL_ALL) == 0;
     return ok ? FIN_OK : FIN_ERR_RANGE;
 }
 

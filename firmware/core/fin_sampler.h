@@ -11,7 +11,7 @@
 
 #define FIN_SAMPLER_DEFAULT_RATE_HZ 1000u
 #define FIN_SAMPLER_DEFAULT_BLOCK 40u
-#define FIN_SAMPLER_ALL_CHANNELS 0xFFu
+#define FIN_SAMPLER_ALL_CHANNELS FIN_CHANNEL_ALL /* every bit of the protocol's channel enum (fin_messages.h) */
 
 typedef struct {
     fin_msg_t block;            /* the SAMPLES block being filled (block.as.samples.count samples so far) */

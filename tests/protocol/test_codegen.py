@@ -66,6 +66,12 @@ def test_definition_loads() -> None:
     header = codegen.targets()[ROOT / "firmware/core/generated/fin_messages.h"](defn)
     assert f"#define FIN_MAX_ENCODED {defn.max_encoded}" in header
     assert f"#define FIN_PROTOCOL_MAJOR {defn.major}" in header
+    for e in defn.enums.values():  # a bitmask enum also gets its every-bit mask (FIN_CHANNEL_ALL: all channels on)
+        mask = 0
+        for v in e.values.values():
+            mask |= v
+        assert (f"#define FIN_{e.name.upper()}_ALL 0x{mask:X}u " in header) == e.bitmask, e.name
+    assert "#define FIN_CHANNEL_ALL 0xFFu " in header
 
 
 @pytest.mark.parametrize(

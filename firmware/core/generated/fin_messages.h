@@ -71,6 +71,7 @@ typedef enum {
     FIN_FAULT_FLAG_SENSOR = 16,
     FIN_FAULT_FLAG_INTERNAL = 32,
 } fin_fault_flag_t;
+#define FIN_FAULT_FLAG_ALL 0x3Fu /* WATCHDOG | OVERCURRENT | LIMIT | ESTOP | SENSOR | INTERNAL */
 
 /* Bits of CONFIGURE.channels: which sample fields are measured (unmeasured fields are sent as 0). (bits) */
 typedef enum {
@@ -83,6 +84,7 @@ typedef enum {
     FIN_CHANNEL_PITCH_CURRENT = 64,
     FIN_CHANNEL_SUPPLY = 128,
 } fin_channel_t;
+#define FIN_CHANNEL_ALL 0xFFu /* STROKE_POT | PITCH_POT | LOAD_X | LOAD_Y | LOAD_Z | STROKE_CURRENT | PITCH_CURRENT | SUPPLY */
 
 /* One sample. Sensor fields are raw 16-bit ADC counts; the calibration (in each recording) turns them into units. */
 typedef struct {
