@@ -7,7 +7,8 @@
 
 #include "fin_status.h"
 
-/* Raw 16-bit ADC channels, in this order (the simulated plant uses the same order, FIN_ADC_* in sim/fin_plant.h). */
+/* Raw 16-bit ADC channels, in this order: the protocol's sample fields (domain/channels.toml). The simulated plant's
+   FIN_ADC_* (sim/fin_plant.h) must match, checked at compile time in sim/fin_adc_check.c. */
 enum {
     FIN_PORT_ADC_STROKE_POT = 0,
     FIN_PORT_ADC_PITCH_POT,

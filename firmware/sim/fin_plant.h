@@ -10,6 +10,7 @@
 #include "fin_sensors.h"
 #include "fin_rng.h"
 
+/* ADC channels in the port's order (FIN_PORT_ADC_*, port/port.h) and the domain's; sim/fin_adc_check.c checks both. */
 enum {
     FIN_ADC_STROKE_POT,
     FIN_ADC_PITCH_POT,

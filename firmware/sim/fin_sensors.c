@@ -63,7 +63,7 @@ fin_status_t fin_sensors_step(fin_sensors_t *s, const fin_sensor_in_t *in, doubl
     return FIN_OK;
 }
 
-/* The counts channel `ch` (FIN_DOMAIN_ADC_* order) reads for a true `value`: nominal scaling, then the board's errors. */
+/* The counts channel `ch` (FIN_DOMAIN_ADC_* order) reads for a true `value`: nominal scaling, then board errors. */
 static uint16_t to_counts(const fin_sensors_t *s, int ch, double value)
 {
     double full = ldexp(1.0, (int)s->p.adc_bits) - 1.0;

@@ -1,6 +1,6 @@
 # Simulated plant (host build only) and the calibration harness fin-calib; included by firmware/Makefile.
 SIM_SRC := sim/fin_plant.c sim/fin_hydro.c sim/fin_servo.c sim/fin_sensors.c sim/fin_rng.c sim/fin_params.c
-SIM_SRC += sim/fin_fixture.c
+SIM_SRC += sim/fin_fixture.c sim/fin_adc_check.c
 SIM_INC := -Isim
 CALIB_SRC := sim/fin_calib_main.c sim/fin_calib_gait.c core/fin_gait.c core/fin_pid.c
 CALIB_MATERIAL ?= sim/materials/pdms-1-10.toml
@@ -10,7 +10,7 @@ CALIB_OUT ?= $(BUILD)/calibration
 .PHONY: calib
 host: $(BUILD)/fin-calib
 
-$(BUILD)/fin-calib: $(CALIB_SRC) $(SIM_SRC) $(wildcard sim/*.h core/*.h)
+$(BUILD)/fin-calib: $(CALIB_SRC) $(SIM_SRC) $(wildcard sim/*.h core/*.h core/generated/*.h port/*.h)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS_COMMON) $(CORE_INC) $(SIM_INC) -o $@ $(CALIB_SRC) $(SIM_SRC) -lm
 
