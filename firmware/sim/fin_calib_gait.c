@@ -1,4 +1,4 @@
-/* One calibration gait: closed loop at 1 kHz (pots -> PID -> plant), cycle statistics over the analysis window. */
+/* One calibration gait: the device's controller (pots -> PID -> plant), cycle statistics over the analysis window. */
 #include "fin_calib_gait.h"
 
 #include <math.h>
@@ -7,7 +7,6 @@
 #include "fin_domain.h"
 
 #define CG_PI 3.14159265358979323846
-#define D2R (CG_PI / 180.0)
 #define MAX_CYCLES 64
 
 typedef struct {
@@ -30,10 +29,18 @@ static const double LOAD_ZERO[3] = {FIN_NOMINAL_LOAD_X_ZERO_COUNTS, FIN_NOMINAL_
 static const double LOAD_PER[3] = {FIN_NOMINAL_LOAD_X_PER_COUNT, FIN_NOMINAL_LOAD_Y_PER_COUNT,
                                    FIN_NOMINAL_LOAD_Z_PER_COUNT};
 
-static fin_status_t make_pid(fin_pid_t *pid, double kp, double ki, double kd, double kff, double dt, double vmax)
+/* The controller exactly as fin_device_init builds it from the device configuration: both PIDs run at the control
+   period, the pots are scaled by cfg->calib (core/fin_device.c, core/fin_control.c). */
+static fin_status_t make_control(fin_control_t *c, const fin_device_config_t *cfg)
 {
-    fin_pid_config_t c = {(float)kp, (float)ki, (float)kd, (float)kff, (float)dt, 0.01f, (float)vmax, (float)vmax};
-    return fin_pid_init(pid, &c);
+    fin_pid_config_t ps = cfg->pid_stroke, pp = cfg->pid_pitch;
+    ps.dt_s = pp.dt_s = (float)fin_calib_control_period_us(cfg) * 1e-6f;
+    return fin_control_init(c, &cfg->calib, &ps, &pp);
+}
+
+uint32_t fin_calib_control_period_us(const fin_device_config_t *cfg)
+{
+    return cfg != 0 && cfg->control_rate_hz > 0 ? 1000000u / cfg->control_rate_hz : 0u;
 }
 
 static void tare(fin_plant_t *pl, const fin_calib_opts_t *o, acc_t *a)
@@ -113,35 +120,33 @@ static void reduce(acc_t *a, const fin_calib_opts_t *o, double freq, fin_calib_r
     r->fom = r->power_w > 1e-9 ? r->thrust_n * v / r->power_w : 0.0;
 }
 
-fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_gait_params_t *gp, const fin_calib_opts_t *o,
-                                fin_calib_result_t *res)
+fin_status_t fin_calib_run_gait(fin_plant_t *pl, const fin_device_config_t *cfg, const fin_gait_params_t *gp,
+                                const fin_calib_opts_t *o, fin_calib_result_t *res)
 {
-    if (pl == 0 || gp == 0 || o == 0 || res == 0 || o->last >= MAX_CYCLES || o->first < 1 || o->last < o->first)
+    if (pl == 0 || cfg == 0 || gp == 0 || o == 0 || res == 0 || o->last >= MAX_CYCLES || o->first < 1 ||
+        o->last < o->first || !(o->dt_s > 0.0))
         return FIN_ERR_ARG;
-    const fin_material_params_t *m = &pl->m.m;
+    uint64_t dt_us = (uint64_t)llround(o->dt_s * 1e6);
+    if (dt_us != fin_calib_control_period_us(cfg)) return FIN_ERR_ARG; /* one plant step per control step */
     fin_gait_t g;
-    fin_pid_t pid[2];
+    fin_control_t ctl;
     fin_status_t st = fin_gait_start(&g, gp, 0);
-    if (st == FIN_OK) st = make_pid(&pid[0], m->stroke_kp, m->stroke_ki, m->stroke_kd, m->stroke_kff, o->dt_s, m->supply_v);
-    if (st == FIN_OK) st = make_pid(&pid[1], m->pitch_kp, m->pitch_ki, m->pitch_kd, m->pitch_kff, o->dt_s, m->supply_v);
+    if (st == FIN_OK) st = make_control(&ctl, cfg);
     if (st != FIN_OK) return st;
     acc_t a;
     memset(&a, 0, sizeof a);
     memset(res, 0, sizeof *res);
     for (int k = 0; k < 2; k++) a.smin[k] = a.pmin[k] = 1e9, a.smax[k] = a.pmax[k] = -1e9;
     tare(pl, o, &a);
-    uint64_t dt_us = (uint64_t)llround(o->dt_s * 1e6);
     uint16_t adc[FIN_ADC_CHANNELS];
     fin_gait_setpoint_t sp;
     fin_plant_read_adc(pl, adc);
     for (uint64_t t = 0;; t += dt_us) {
         fin_gait_eval(&g, t, &sp);
         if (sp.done) break;
-        double ms = NOMINAL(STROKE_POT, adc[FIN_ADC_STROKE_POT]) * D2R;
-        double mp = NOMINAL(PITCH_POT, adc[FIN_ADC_PITCH_POT]) * D2R;
         float vs = 0.0f, vp = 0.0f;
-        fin_pid_update(&pid[0], (float)(sp.stroke_deg * D2R), (float)ms, (float)(sp.stroke_rate_dps * D2R), &vs);
-        fin_pid_update(&pid[1], (float)(sp.pitch_deg * D2R), (float)mp, (float)(sp.pitch_rate_dps * D2R), &vp);
+        st = fin_control_step(&ctl, &sp, adc, &vs, &vp);
+        if (st != FIN_OK) return st;
         fin_plant_set_drive(pl, vs, vp);
         st = fin_plant_step(pl, o->dt_s);
         if (st != FIN_OK) return st;

@@ -1,9 +1,9 @@
-/* Runs one commanded gait through fin_gait + fin_pid + the plant and reduces it to cycle averages (calibration). */
+/* Runs one commanded gait through fin_gait + fin_control + the plant and reduces it to cycle averages (calibration). */
 #ifndef FIN_CALIB_GAIT_H
 #define FIN_CALIB_GAIT_H
 
+#include "fin_device.h"
 #include "fin_gait.h"
-#include "fin_pid.h"
 #include "fin_plant.h"
 
 typedef struct {
@@ -20,11 +20,16 @@ typedef struct {
 typedef struct {
     uint16_t cycles;       /* steady cycles commanded (paper: 10) */
     uint16_t first, last;  /* analysis window, 1-based inclusive (paper: middle five = 3..7) */
-    double dt_s;           /* control and plant step (1 ms) */
+    double dt_s;           /* plant step: the configuration's control period (1 ms at 1 kHz) */
     double tare_s;         /* rest period before the gait, used to tare the load cell */
 } fin_calib_opts_t;
 
-fin_status_t fin_calib_run_gait(fin_plant_t *plant, const fin_gait_params_t *g, const fin_calib_opts_t *o,
-                                fin_calib_result_t *res);
+/* The control period of `cfg` in microseconds, as fin_device_init computes it (0 for a NULL or zero rate). */
+uint32_t fin_calib_control_period_us(const fin_device_config_t *cfg);
+/* One gait controlled as the device controls it: `cfg` is the device configuration fin-sim gives the core
+   (host_config_device: PID gains and derivative filter, nominal pot scaling). FIN_ERR_ARG when dt_s is not the
+   configuration's control period. */
+fin_status_t fin_calib_run_gait(fin_plant_t *plant, const fin_device_config_t *cfg, const fin_gait_params_t *g,
+                                const fin_calib_opts_t *o, fin_calib_result_t *res);
 
 #endif /* FIN_CALIB_GAIT_H */

@@ -7,6 +7,7 @@
 
 #include "fin_calib_gait.h"
 #include "fin_domain.h"
+#include "host_config.h"
 
 static const float STROKES[] = {0.0f, 15.0f, 25.0f, 32.5f, 40.0f, 55.0f};
 static const float PITCHES[] = {0.0f, 15.0f, 25.0f, 32.0f, 38.0f, 55.0f};
@@ -124,6 +125,12 @@ int main(int argc, char **argv)
     static fin_material_t mat;
     if (fin_plant_load_material(a.material, &mat) != FIN_OK) return 1;
     if ((rc = apply_sets(&a, &mat)) != 0) return rc;
+    /* the device configuration fin-sim and fin-bus give the core: the same controller runs every gait here */
+    fin_device_config_t cfg;
+    if (host_config_device(&mat, "fin-calib", "calib", &cfg) != FIN_OK || fin_calib_control_period_us(&cfg) == 0) {
+        fprintf(stderr, "fin-calib: %s: no device configuration for the material\n", a.material);
+        return 1;
+    }
     static fin_plant_t plant;
     if (fin_plant_init(&plant, &mat, a.seed) != FIN_OK) {
         fprintf(stderr, "fin-calib: %s: parameters out of range for the plant\n", a.material);
@@ -137,7 +144,7 @@ int main(int argc, char **argv)
         return 1;
     }
     write_header(f);
-    fin_calib_opts_t o = {10, 3, 7, 0.001, 0.2};
+    fin_calib_opts_t o = {10, 3, 7, (double)fin_calib_control_period_us(&cfg) * 1e-6, 0.2};
     int n = a.limit ? a.limit : N_GAITS;
     clock_t c0 = clock();
     for (int dir = 0; dir <= a.backward; dir++) {
@@ -146,7 +153,7 @@ int main(int argc, char **argv)
             fin_calib_result_t r;
             fin_plant_init(&plant, &mat, a.seed);
             fin_plant_seed_noise(&plant, a.seed * 4096u + (unsigned long long)(i + dir * N_GAITS));
-            if (fin_calib_run_gait(&plant, &g, &o, &r) != FIN_OK) {
+            if (fin_calib_run_gait(&plant, &cfg, &g, &o, &r) != FIN_OK) {
                 fprintf(stderr, "fin-calib: gait %d failed in the plant\n", i);
                 fclose(f);
                 remove(tmp);

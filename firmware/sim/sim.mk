@@ -2,7 +2,8 @@
 SIM_SRC := sim/fin_plant.c sim/fin_hydro.c sim/fin_servo.c sim/fin_sensors.c sim/fin_rng.c sim/fin_params.c
 SIM_SRC += sim/fin_fixture.c sim/fin_adc_check.c
 SIM_INC := -Isim
-CALIB_SRC := sim/fin_calib_main.c sim/fin_calib_gait.c core/fin_gait.c core/fin_pid.c
+# fin-calib runs the device's controller with fin-sim's device configuration (port/host/host_config.c).
+CALIB_SRC := sim/fin_calib_main.c sim/fin_calib_gait.c port/host/host_config.c $(CORE_SRC)
 CALIB_MATERIAL ?= sim/materials/pdms-1-10.toml
 CALIB_SEED ?= 1
 CALIB_OUT ?= $(BUILD)/calibration
@@ -10,9 +11,9 @@ CALIB_OUT ?= $(BUILD)/calibration
 .PHONY: calib
 host: $(BUILD)/fin-calib
 
-$(BUILD)/fin-calib: $(CALIB_SRC) $(SIM_SRC) $(wildcard sim/*.h core/*.h core/generated/*.h port/*.h)
+$(BUILD)/fin-calib: $(CALIB_SRC) $(SIM_SRC) $(wildcard sim/*.h core/*.h core/generated/*.h port/*.h port/host/host_config.h)
 	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS_COMMON) $(CORE_INC) $(SIM_INC) -o $@ $(CALIB_SRC) $(SIM_SRC) -lm
+	$(CC) $(CFLAGS_COMMON) $(CORE_INC) $(SIM_INC) -Iport/host -o $@ $(CALIB_SRC) $(SIM_SRC) -lm
 
 # Runs all three materials, forward and backward twins, into $(CALIB_OUT)/<material>.csv.
 calib: $(BUILD)/fin-calib
