@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from analysis.models.families import UnknownFamilyError, family_names, get_family
 from domain.tables import GRID_POINTS, PAPER_GRID_COUNT
 
 DIRECTIONS = {"forward": (0,), "backward": (1,), "both": (0, 1)}
@@ -17,11 +18,32 @@ def _fail(exc: Exception) -> click.ClickException:
     return click.ClickException(str(exc))
 
 
+def _checked(names: tuple[str, ...]) -> tuple[str, ...]:
+    """`names` if every one has a registry row; else the registry's one-line refusal naming the known families."""
+    try:
+        for name in names:
+            get_family(name)
+    except UnknownFamilyError as exc:
+        raise click.BadParameter(str(exc)) from None
+    return names
+
+
+def _family_list(ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, ...]:
+    """--family for train: 'all' (every registered family, in registry order) or a comma-separated list."""
+    return family_names() if value == "all" else _checked(tuple(f.strip() for f in value.split(",")))
+
+
+def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, ...]) -> str | tuple[str, ...]:
+    """--family for evaluate (several) and interpolate (one): registered families only."""
+    _checked(value if isinstance(value, tuple) else (value,))
+    return value
+
+
 @click.command()
 @click.argument("dataset", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--material", "-m", multiple=True, help="Material(s) to train (default: every material in DATASET).")
-@click.option("--family", "-f", default="all", show_default=True,
-              help="linear | quartic | mlp | cnn | dnn | lstm | all (comma-separated list allowed).")
+@click.option("--family", "-f", "families", default="all", show_default=True, callback=_family_list,
+              help=f"{' | '.join(family_names())} | all (comma-separated list allowed).")
 @click.option("-o", "--out", "models_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="MODELS directory (MATERIAL/FAMILY.pt + .json are written there).")
 @click.option("--seed", default=0, show_default=True, help="Training seed (same seed, same weights).")
@@ -34,21 +56,17 @@ def _fail(exc: Exception) -> click.ClickException:
               help="Exclude the paper's holdout (1.25 Hz, offset 0, amplitude 25 deg) from training.")
 @click.option("--force", is_flag=True, help="Replace models already in MODELS.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
-def train(dataset: Path, material: tuple[str, ...], family: str, models_dir: Path, seed: int,
+def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], models_dir: Path, seed: int,
           max_epochs: int | None, patience: int, threads: int, device: str, holdout: bool, force: bool,
           quiet: bool) -> None:
     """Train forward models (gait -> thrust, power) on DATASET for each material and family."""
 
-    from analysis.models import FAMILIES
+    from analysis.dataset import DatasetError
     from analysis.models.artifacts import model_paths, save_model
-    from analysis.models.data import DatasetError, dataset_materials, load_material
+    from analysis.models.data import dataset_materials, load_material
     from analysis.models.training import TrainSettings
     from analysis.models.training import train as train_one
 
-    families = FAMILIES if family == "all" else tuple(f.strip() for f in family.split(","))
-    bad = [f for f in families if f not in FAMILIES]
-    if bad:
-        raise click.BadParameter(f"unknown {bad}; choose from {', '.join(FAMILIES)} or all", param_hint="--family")
     try:
         materials = material or dataset_materials(dataset)
         datas = {m: load_material(dataset, m) for m in materials}
@@ -83,11 +101,12 @@ def train(dataset: Path, material: tuple[str, ...], family: str, models_dir: Pat
 @click.argument("dataset", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Where evaluation.md and evaluation.csv go (default: MODELS).")
-@click.option("--family", "-f", multiple=True, help="Only these families (default: all found).")
+@click.option("--family", "-f", multiple=True, callback=_family,
+              help=f"Only these families (default: all found): {', '.join(family_names())}.")
 def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...]) -> None:
     """The paper's model table for every model in MODELS on DATASET: test split and holdout, against the noise."""
+    from analysis.dataset import DatasetError
     from analysis.models.artifacts import ModelLoadError
-    from analysis.models.data import DatasetError
     from analysis.models.evaluate import evaluate as run_evaluation
     from analysis.models.evaluate import ranking, to_markdown, to_text
 
@@ -110,7 +129,8 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
 @click.command()
 @click.argument("models_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("-o", "--out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="GRID.parquet")
-@click.option("--family", "-f", default="lstm", show_default=True, help="Which family predicts the grid.")
+@click.option("--family", "-f", default="lstm", show_default=True, callback=_family,
+              help=f"Which family predicts the grid: {', '.join(family_names())}.")
 @click.option("--material", "-m", multiple=True, help="Only these materials (default: all with that family).")
 @click.option("--direction", default="forward", show_default=True, type=click.Choice(list(DIRECTIONS)))
 @click.option("--threads", type=int, default=None, help="torch threads (default: torch's own choice).")

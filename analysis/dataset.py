@@ -26,8 +26,9 @@ REQUIRED_GAIT_COLUMNS = (
 )
 
 
-class DatasetError(Exception):
-    """A dataset cannot be written or read; the message names the path and the fix."""
+class DatasetError(ValueError):
+    """A dataset cannot be written or read; the message names the path and the fix. The one definition: the forward
+    models (analysis.models.data) raise it too, and callers that catch ValueError (the report's models) see it."""
 
 
 @dataclass

@@ -95,8 +95,9 @@ class TorchForward:
     def __init__(self, loaded: object) -> None:
         self.loaded = loaded
         self.name = f"{getattr(loaded, 'family', 'torch')}"
-        #: per-gait cost high enough that the search de-duplicates large batches first (analysis.inverse.gps)
-        self.dedupe_batches = self.name in ("lstm", "cnn")
+        #: the family's row says its cost grows with the batch: the search de-duplicates large batches first
+        #: (analysis.inverse.gps) and 'auto' Hooke-Jeeves takes the sequential form (analysis.inverse.search)
+        self.dedupe_batches = bool(loaded.spec.batch_cost)  # type: ignore[attr-defined]
 
     def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Thrust (N) and power (W) of each gait (N, 5)."""

@@ -113,11 +113,6 @@ def kinematic_loss(current: np.ndarray, proposed: np.ndarray, steps: StepSizes =
     return np.sqrt(sq)
 
 
-def power_loss(power_w: ArrayLike) -> np.ndarray:
-    """L_P = P_pred (W)."""
-    return np.asarray(power_w, float)
-
-
 def nondimensional_thrust_loss(target_n: ArrayLike, thrust_n: ArrayLike, power_w: ArrayLike) -> np.ndarray:
     """L_eta of Eq. lossfom with v = 1 m/s (analysis.fom.efficiency_loss); +inf where the power is not positive."""
     out = efficiency_loss(target_n, thrust_n, power_w, 1.0)

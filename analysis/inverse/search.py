@@ -41,7 +41,8 @@ class SearchConfig:
     hj_keep: int = 2  # Hooke-Jeeves: explore at most this many starts per decision (the best; bounds the batch)
     hj_table_starts: int = 1  # Hooke-Jeeves: also start from the best table point(s) per direction
     #: Hooke-Jeeves exploratory move: 'stencil' (one call per iteration), 'sequential' (one per coordinate), or
-    #: 'auto': stencil unless the model's cost grows with the batch (the LSTM and CNN set `dedupe_batches`)
+    #: 'auto': stencil unless the model's cost grows with the batch (`dedupe_batches`: TorchForward sets it from
+    #: the family's registry row, `batch_cost` in analysis.models.families: the LSTM and CNN)
     hj_exploration: str = "auto"
     mc_global: int = 0  # Monte Carlo: uniform feasible samples per start (0: the table starts replace them)
     mc_local: int = 16

@@ -4,25 +4,29 @@ from __future__ import annotations
 
 from typing import Any
 
-from analysis.models.base import ForwardNet
-from analysis.models.neural import CNN, DNN, LSTM, MLP
-from analysis.models.polynomial import Polynomial
+from analysis.models.families import (
+    REGISTRY,
+    Family,
+    UnknownFamilyError,
+    build,
+    family_names,
+    get_family,
+    register,
+)
 
-#: the paper's six families, in the order of its table (reduced-order first)
-FAMILIES = ("linear", "quartic", "mlp", "cnn", "dnn", "lstm")
-POLYNOMIAL_FAMILIES = ("linear", "quartic")
-
-
-def build(family: str, **architecture: Any) -> ForwardNet:
-    """A fresh (untrained) model of `family`; `architecture` overrides the defaults (see each class)."""
-    if family == "linear":
-        return Polynomial(degree=1)
-    if family == "quartic":
-        return Polynomial(degree=4)
-    classes: dict[str, type[ForwardNet]] = {"mlp": MLP, "cnn": CNN, "dnn": DNN, "lstm": LSTM}
-    if family not in classes:
-        raise ValueError(f"unknown model family {family!r}; choose one of {', '.join(FAMILIES)}")
-    return classes[family](**architecture)
+#: the built-in rows' names, in the order of the paper's table (reduced-order first); code that must also see rows
+#: registered later calls family_names()
+FAMILIES = family_names()
 
 
-__all__ = ["FAMILIES", "POLYNOMIAL_FAMILIES", "ForwardNet", "build"]
+def __getattr__(name: str) -> Any:
+    """ForwardNet on first use: importing this package (the registry, the CLI's family list) never loads torch."""
+    if name == "ForwardNet":
+        from analysis.models.base import ForwardNet
+
+        return ForwardNet
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["FAMILIES", "REGISTRY", "Family", "ForwardNet", "UnknownFamilyError", "build", "family_names",
+           "get_family", "register"]

@@ -10,14 +10,16 @@ import importlib.metadata
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
-from analysis.models import FAMILIES, build
-from analysis.models.base import ForwardNet
-from analysis.models.data import TARGETS, MaterialData
+from analysis.models.base import TARGETS, ForwardNet
+from analysis.models.families import build, family_names
 from domain.gait import GAIT_COLUMNS
+
+if TYPE_CHECKING:  # not at run time: loading a model for prediction never imports the dataset reader
+    from analysis.models.data import MaterialData
 
 FORMAT_VERSION = 1
 CARD_KIND = "finbench.forward_model"
@@ -51,9 +53,10 @@ def model_paths(models_dir: Path | str, material: str, family: str) -> tuple[Pat
 
 
 def find_cards(models_dir: Path | str) -> list[Path]:
-    """Every model card under MODELS, sorted by material and the paper's family order."""
-    cards = [p for p in Path(models_dir).glob("*/*.json") if p.stem in FAMILIES]
-    return sorted(cards, key=lambda p: (p.parent.name, FAMILIES.index(p.stem)))
+    """Every model card under MODELS of a registered family, sorted by material and the registry's family order."""
+    names = family_names()
+    cards = [p for p in Path(models_dir).glob("*/*.json") if p.stem in names]
+    return sorted(cards, key=lambda p: (p.parent.name, names.index(p.stem)))
 
 
 def _sha256(path: Path) -> str:
@@ -128,8 +131,9 @@ def read_card(path: Path | str) -> dict[str, Any]:
     if card.get("format_version") != FORMAT_VERSION:
         raise ModelLoadError(f"{card_path}: model format version {card.get('format_version')!r}, this finbench "
                              f"({software_version()}) reads version {FORMAT_VERSION}; {fix}")
-    if card.get("family") not in FAMILIES:
-        raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r}; {fix}")
+    if card.get("family") not in family_names():
+        raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r} (this finbench knows "
+                             f"{', '.join(family_names())}); {fix}")
     card["_path"] = str(card_path)
     return card
 

@@ -11,7 +11,8 @@ from torch import nn
 from analysis.kinematics import BACKWARD_EXTRA_DEG, PITCH_LEAD_AT_ZERO_SPO_DEG
 
 N_INPUTS = 5  # GAIT_COLUMNS: frequency, stroke and pitch amplitudes, stroke-pitch offset, direction
-N_OUTPUTS = 2  # thrust_n, power_w
+TARGETS = ("thrust_n", "power_w")  # the outputs, in this order (dataset columns, card, predictions)
+N_OUTPUTS = len(TARGETS)
 ANGLE_SCALE_DEG = 55.0  # commanded angle time series are divided by this (the table's largest amplitude)
 
 
@@ -21,7 +22,7 @@ class ForwardNet(nn.Module):
     Subclasses implement `core(xn, raw)`: normalised inputs (B, 5) and raw inputs -> normalised targets (B, 2).
     """
 
-    family = "base"
+    family = "base"  # set to the registry row's name by analysis.models.families.build
 
     def __init__(self) -> None:
         super().__init__()

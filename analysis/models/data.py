@@ -10,28 +10,22 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.dataset import DatasetError
+from analysis.dataset import dataset_checksum as checksum
+from analysis.models.base import TARGETS
 from domain.gait import GAIT_COLUMNS
 from domain.tables import in_holdout
 
-TARGETS = ("thrust_n", "power_w")
+# (prediction never imports this module, so loading a model never imports the extraction stack behind
+# analysis.dataset: analysis.models.artifacts names MaterialData for type checking only)
 NOISE_COLUMNS = ("thrust_std_n", "power_std_w")
 
 
-class DatasetError(ValueError):
-    """A dataset that cannot be used; the message names the file and the fix."""
-
-
 def dataset_checksum(root: Path) -> str:
-    """The dataset's checksum as analysis.dataset defines it (SHA-256 over meta.json's table checksums).
-
-    Imported here, not at module level, so that loading a model for prediction never imports the extraction stack.
-    """
-    from analysis.dataset import DatasetError as ExtractDatasetError
-    from analysis.dataset import dataset_checksum as checksum
-
+    """The dataset's checksum as analysis.dataset defines it (SHA-256 over meta.json's table checksums)."""
     try:
         return checksum(root)
-    except (ExtractDatasetError, KeyError, AttributeError) as exc:
+    except (DatasetError, KeyError, AttributeError) as exc:
         raise DatasetError(f"{root / 'meta.json'}: no usable table checksums ({exc}); re-run `finbench extract`") \
             from None
 
@@ -80,7 +74,8 @@ class MaterialData:
         """(N, bins, 2) mean (cycle -1) thrust and power histories on the phase grid, rows as in `gaits`."""
         path = self.root / "histories.parquet"
         if not path.exists():
-            raise DatasetError(f"{path}: missing; the LSTM needs it (re-run `finbench extract`)")
+            raise DatasetError(f"{path}: missing; families that predict histories (the LSTM) need it "
+                               "(re-run `finbench extract`)")
         try:
             h = pd.read_parquet(path, columns=["material", "gait_id", "cycle", "bin", "thrust_n", "power_w"],
                                 filters=[("cycle", "==", -1), ("material", "==", self.material)])

@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.dataset import DatasetError
 from analysis.models.artifacts import find_cards, load_model
-from analysis.models.data import DatasetError, MaterialData, load_material
+from analysis.models.data import MaterialData, load_material
 from analysis.models.predict import ForwardModel
 from analysis.models.training import torch_threads
 

@@ -13,8 +13,6 @@ from analysis.models.base import N_INPUTS, N_OUTPUTS, CommandedSeries, ForwardNe
 class MLP(ForwardNet):
     """Multi-layer perceptron regression in the scikit-learn sense: one hidden ReLU layer on the static values."""
 
-    family = "mlp"
-
     def __init__(self, hidden: int = 64) -> None:
         super().__init__()
         self.hidden = hidden
@@ -29,8 +27,6 @@ class MLP(ForwardNet):
 
 class DNN(ForwardNet):
     """Dense network: `layers` fully connected SiLU layers of `width` units on the static values."""
-
-    family = "dnn"
 
     def __init__(self, width: int = 128, layers: int = 3) -> None:
         super().__init__()
@@ -49,8 +45,6 @@ class DNN(ForwardNet):
 
 class CNN(ForwardNet):
     """Circular 1-D convolutions over the commanded stroke/pitch cycle, pooled, plus the static values."""
-
-    family = "cnn"
 
     def __init__(self, steps: int = 32, channels: int = 16, hidden: int = 64) -> None:
         super().__init__()
@@ -74,8 +68,6 @@ class CNN(ForwardNet):
 class LSTM(ForwardNet):
     """Reads the commanded stroke and pitch over one cycle (with phase and the static values at each step) and
     predicts the thrust and power histories; their means over the cycle are the predicted cycle values."""
-
-    family = "lstm"
 
     def __init__(self, steps: int = 50, hidden: int = 32, layers: int = 2) -> None:
         super().__init__()
@@ -125,10 +117,13 @@ class DenseFastPath:
 
     @classmethod
     def from_net(cls, net: nn.Module) -> DenseFastPath | None:
-        """The fast path of an MLP or DNN; None for any other module (those keep the module's forward)."""
-        if type(net) not in (MLP, DNN):
+        """The fast path of a net whose `.net` is a Linear/ReLU/SiLU stack; None for any other (those keep the
+        module's forward). Which families use it is their registry row's `dense_fast_path` (analysis.models.families):
+        the row also vouches that the net's core is `.net` applied to the z-scored inputs."""
+        seq = getattr(net, "net", None)
+        if not isinstance(seq, nn.Sequential):
             return None
-        mods = list(net.net)  # type: ignore[arg-type]
+        mods = list(seq)
         layers: list[tuple[torch.Tensor, torch.Tensor, str | None]] = []
         for i, m in enumerate(mods):
             if isinstance(m, nn.Linear):

@@ -28,7 +28,6 @@ class Polynomial(ForwardNet):
     def __init__(self, degree: int = 1) -> None:
         super().__init__()
         self.degree = degree
-        self.family = "linear" if degree == 1 else "quartic" if degree == 4 else f"poly{degree}"
         e = exponents(degree)
         self.register_buffer("exps", torch.as_tensor(e))
         self.register_buffer("coef", torch.zeros(len(e), N_OUTPUTS))

@@ -11,7 +11,8 @@ import torch
 
 from analysis.models.artifacts import load_model, model_paths
 from analysis.models.base import ForwardNet
-from analysis.models.neural import LSTM, DenseFastPath
+from analysis.models.families import Family, family_names, get_family
+from analysis.models.neural import DenseFastPath
 from domain.gait import GAIT_COLUMNS
 
 #: rows per forward pass for very large batches (bounds the LSTM's activation memory)
@@ -36,8 +37,12 @@ class ForwardModel:
         self.card = card
         self.family: str = card["family"]
         self.material: str = card["material"]
-        #: lean torch forward pass exported from the same weights (dense families only; None: torch runs every call)
-        self.fast: DenseFastPath | None = DenseFastPath.from_net(self.net) if fast else None
+        #: the family's registry row: what this model offers (histories, batch cost, the dense fast path)
+        self.spec: Family = get_family(self.family)
+        #: lean torch forward pass exported from the same weights (rows with dense_fast_path; None: torch runs
+        #: every call)
+        self.fast: DenseFastPath | None = (DenseFastPath.from_net(self.net) if fast and self.spec.dense_fast_path
+                                           else None)
 
     @classmethod
     def load(cls, path: Path | str, material: str | None = None, family: str | None = None) -> ForwardModel:
@@ -46,6 +51,7 @@ class ForwardModel:
         if p.is_dir():
             if material is None or family is None:
                 raise ValueError(f"{p}: a MODELS directory needs material and family")
+            get_family(family)  # an unknown family names the known ones (not "card not found")
             p = model_paths(p, material, family)[1]
         net, card = load_model(p, material)
         return cls(net, card)
@@ -68,9 +74,12 @@ class ForwardModel:
         return out[0] if single else out
 
     def predict_history(self, gaits: np.ndarray) -> np.ndarray:
-        """LSTM only: (N, 5) gaits -> (N, steps, 2) thrust and power over one cycle (bin centres)."""
-        if not isinstance(self.net, LSTM):
-            raise TypeError(f"{self.family} predicts cycle means only; histories need the lstm family")
+        """Families that predict histories (the lstm): (N, 5) gaits -> (N, steps, 2) thrust and power over one
+        cycle (bin centres)."""
+        if not self.spec.histories:
+            those = [f for f in family_names() if get_family(f).histories]
+            raise TypeError(f"{self.family} predicts cycle means only; histories need a family that predicts them "
+                            f"({', '.join(those) or 'none registered'})")
         t = torch.from_numpy(np.ascontiguousarray(np.asarray(gaits, dtype=np.float32)))
         with torch.inference_mode():
             return self.net.history(t).numpy()

@@ -12,18 +12,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from analysis.models import POLYNOMIAL_FAMILIES, build
 from analysis.models.base import ForwardNet
 from analysis.models.data import MaterialData, Split
-from analysis.models.neural import LSTM
+from analysis.models.families import Family, get_family
 
-#: per-family defaults (max epochs, learning rate); early stopping usually ends training well before max_epochs
-FAMILY_DEFAULTS: dict[str, dict[str, float]] = {
-    "mlp": {"max_epochs": 1500, "lr": 3e-3},
-    "cnn": {"max_epochs": 800, "lr": 2e-3},
-    "dnn": {"max_epochs": 1500, "lr": 2e-3},
-    "lstm": {"max_epochs": 400, "lr": 4e-3},
-}
+# the per-family defaults (max epochs, learning rate) are the registry rows' (analysis.models.families); early
+# stopping usually ends training well before max_epochs
 
 
 @dataclass
@@ -46,11 +40,11 @@ class TrainSettings:
     architecture: dict[str, Any] = field(default_factory=dict)
 
     def resolved(self, family: str) -> TrainSettings:
-        """A copy with the family defaults filled in."""
-        d = FAMILY_DEFAULTS.get(family, {"max_epochs": 0, "lr": 0.0})
+        """A copy with the family's defaults (its registry row) filled in; an unknown family is an error."""
+        row = get_family(family)
         s = copy.deepcopy(self)
-        s.max_epochs = int(d["max_epochs"]) if s.max_epochs is None else s.max_epochs
-        s.lr = float(d["lr"]) if s.lr is None else s.lr
+        s.max_epochs = int(row.max_epochs) if s.max_epochs is None else s.max_epochs
+        s.lr = float(row.lr) if s.lr is None else s.lr
         return s
 
     def as_dict(self) -> dict[str, Any]:
@@ -103,15 +97,18 @@ def mae(model: ForwardNet, x: np.ndarray, y: np.ndarray) -> dict[str, float]:
     return {"thrust_mae_n": float(err[0]), "power_mae_w": float(err[1]), "n": int(len(x))}
 
 
-def _fit_network(model: ForwardNet, data: MaterialData, split: Split, s: TrainSettings, dev: torch.device,
-                 progress: bool) -> dict[str, Any]:
-    """Adam on normalised MSE with early stopping on the validation cycle means; restores the best weights."""
+def _fit_network(model: ForwardNet, row: Family, data: MaterialData, split: Split, s: TrainSettings,
+                 dev: torch.device, progress: bool) -> dict[str, Any]:
+    """Adam on normalised MSE with early stopping on the validation cycle means; restores the best weights.
+
+    A family that predicts histories (its row's `histories`) is also fitted to the mean histories.
+    """
     x_all, y_all = data.x, data.y
     yn = (y_all - model.y_mean.numpy()) / model.y_std.numpy()
     tx = torch.as_tensor(x_all, dtype=torch.float32, device=dev)
     ty = torch.as_tensor(yn, dtype=torch.float32, device=dev)
     th = None
-    if isinstance(model, LSTM):
+    if row.histories:
         h = resample_histories(data.histories, model.steps)
         th = torch.as_tensor((h - model.y_mean.numpy()) / model.y_std.numpy(), dtype=torch.float32, device=dev)
     train_idx = torch.as_tensor(np.flatnonzero(split.train), device=dev)
@@ -128,7 +125,7 @@ def _fit_network(model: ForwardNet, data: MaterialData, split: Split, s: TrainSe
         order = train_idx[torch.randperm(len(train_idx), generator=gen).to(dev)]
         for b in range(0, len(order), s.batch_size):
             idx = order[b:b + s.batch_size]
-            if isinstance(model, LSTM):
+            if th is not None:
                 xn = model.normalise_x(tx[idx])
                 hist = model.history_normalised(xn, tx[idx])
                 loss = torch.mean((hist.mean(dim=1) - ty[idx]) ** 2)
@@ -159,19 +156,20 @@ def train(data: MaterialData, family: str, settings: TrainSettings | None = None
 
     The report holds the resolved settings, the split counts, the device and the metrics on every split.
     """
+    row = get_family(family)
     s = (settings or TrainSettings()).resolved(family)
     split = data.split(s.holdout, s.test_fraction, s.val_fraction, s.split_seed)
     dev = pick_device(s.device)
     with torch_threads(s.threads):
         torch.manual_seed(s.seed)
-        model = build(family, **s.architecture)
+        model = row.build(**s.architecture)
         x, y = data.x, data.y
         model.set_normalisation(x[split.train], y[split.train])
-        if family in POLYNOMIAL_FAMILIES:
+        if row.closed_form:
             info: dict[str, Any] = model.fit(x[split.train], y[split.train], x[split.val], y[split.val])  # type: ignore[operator]
             dev = torch.device("cpu")
         else:
-            info = _fit_network(model, data, split, s, dev, progress)
+            info = _fit_network(model, row, data, split, s, dev, progress)
         model.to("cpu").eval()
         metrics = {k: mae(model, x[getattr(split, k)], y[getattr(split, k)])
                    for k in ("train", "val", "test", "holdout")}

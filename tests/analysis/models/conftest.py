@@ -14,7 +14,7 @@ from analysis.models.training import TrainSettings, train
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
 
 MATERIAL = "pdms-1-10"
-#: short budgets keep the suite fast; the real defaults are in analysis.models.training.FAMILY_DEFAULTS
+#: short budgets keep the suite fast; the real defaults are the registry rows' (analysis.models.families)
 TEST_EPOCHS = {"mlp": 150, "cnn": 40, "dnn": 120, "lstm": 50}
 
 

@@ -36,7 +36,7 @@ def test_train_refuses_to_overwrite(cheap_models, dataset_dir):
 
 def test_train_rejects_unknown_family_and_material(dataset_dir, tmp_path):
     res = CliRunner().invoke(main, ["train", str(dataset_dir), "-f", "gru", "-o", str(tmp_path / "m")])
-    assert res.exit_code != 0 and "unknown ['gru']" in res.output
+    assert res.exit_code != 0 and "unknown model family 'gru'; known families: linear, quartic" in res.output
     res = CliRunner().invoke(main, ["train", str(dataset_dir), "-m", "rigid", "-o", str(tmp_path / "m")])
     assert res.exit_code != 0 and "no gaits of material 'rigid'" in res.output
     assert not (tmp_path / "m").exists()

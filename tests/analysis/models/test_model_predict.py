@@ -36,7 +36,8 @@ def test_history_only_for_the_lstm(trained, data):
     h = lstm.predict_history(x)
     assert h.shape == (4, lstm.net.steps, 2)
     np.testing.assert_allclose(h.mean(axis=1), lstm.predict(x), atol=1e-5)
-    with pytest.raises(TypeError, match="histories need the lstm"):
+    with pytest.raises(TypeError, match=r"dnn predicts cycle means only; histories need a family that predicts "
+                                         r"them \(lstm\)"):
         ForwardModel.load(trained["cards"]["dnn"]).predict_history(x)
 
 

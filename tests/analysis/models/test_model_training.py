@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 import torch
 
-from analysis.models.data import DatasetError, load_material
+from analysis.dataset import DatasetError
+from analysis.models.data import load_material
 from analysis.models.training import TrainSettings, resample_histories, train
 
 
