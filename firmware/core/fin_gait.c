@@ -9,7 +9,7 @@
 /* Zero of the stroke-pitch offset (SPO): at SPO 0 the pitch leads the stroke by a quarter cycle (the feathering
  * gait: plate flattest at mid-stroke, where it moves fastest), so delta = 90 deg + SPO (+ 180 deg backward).
  * The one place in the firmware that fixes the paper's undefined SPO zero; docs/architecture.md, "Kinematics and
- * the meaning of the stroke-pitch offset"; Python twin: analysis.gait_space.PITCH_LEAD_AT_ZERO_SPO_DEG. */
+ * the meaning of the stroke-pitch offset"; Python twin: analysis.kinematics.PITCH_LEAD_AT_ZERO_SPO_DEG. */
 #define FIN_GAIT_PITCH_LEAD_AT_ZERO_SPO_DEG 90.0
 
 static int param_ok(const fin_gait_params_t *p)
