@@ -57,7 +57,7 @@ class State(enum.IntEnum):
 
 
 class NackReason(enum.IntEnum):
-    """Why a command was refused."""
+    """Why a command was refused (7 is unused: NOT_ATTAINABLE was never sent and is retired; not reused)."""
 
     VERSION_MISMATCH = 1
     BAD_STATE = 2
@@ -65,7 +65,6 @@ class NackReason(enum.IntEnum):
     UNKNOWN_COMMAND = 4
     BAD_PAYLOAD = 5
     FAULT_LATCHED = 6
-    NOT_ATTAINABLE = 7
     BUSY = 8
 
 

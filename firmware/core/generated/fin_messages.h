@@ -25,7 +25,7 @@ typedef enum {
     FIN_STATE_ESTOP = 5,
 } fin_state_t;
 
-/* Why a command was refused. (values) */
+/* Why a command was refused (7 is unused: NOT_ATTAINABLE was never sent and is retired; not reused). (values) */
 typedef enum {
     FIN_NACK_REASON_VERSION_MISMATCH = 1,
     FIN_NACK_REASON_BAD_STATE = 2,
@@ -33,7 +33,6 @@ typedef enum {
     FIN_NACK_REASON_UNKNOWN_COMMAND = 4,
     FIN_NACK_REASON_BAD_PAYLOAD = 5,
     FIN_NACK_REASON_FAULT_LATCHED = 6,
-    FIN_NACK_REASON_NOT_ATTAINABLE = 7,
     FIN_NACK_REASON_BUSY = 8,
 } fin_nack_reason_t;
 
