@@ -11,7 +11,7 @@ import numpy as np
 from bench.calibration import nominal
 from bench.live_view import series
 from protocol.messages import SAMPLE_DTYPE
-from tests.bench.test_recorder import _blocks, _record
+from tests.domain.test_recording import _blocks, _record
 
 
 def test_series_in_units() -> None:
