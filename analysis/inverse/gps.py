@@ -17,6 +17,7 @@ import numpy as np
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import StepSizes
 from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
+from domain.attainable import PITCH_LIMIT, STROKE_LIMIT
 
 #: rows per model call when the table is predicted (the 2 x 32 LSTM over 50 steps needs ~30 MB per 1024 rows)
 TABLE_CHUNK = 1024
@@ -234,8 +235,9 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     level_of = np.repeat(factor, len(_DIRS))
     nd = len(step_dirs)
     evaluations = calls = 0
-    s_lim = 97.0 - EDGE_MARGIN_DEG
-    p_lim = 75.0 - EDGE_MARGIN_DEG
+    (s0, s_slope), (p0, p_slope) = STROKE_LIMIT, PITCH_LIMIT  # Eq. 1, inlined in the poll for speed
+    s_lim = s0 - EDGE_MARGIN_DEG
+    p_lim = p0 - EDGE_MARGIN_DEG
     # the first batch scores the current gaits and twins and polls the table starts; the pruning then decides
     # which points (current gaits included) poll on
     active = np.arange(bsz * k) if poll_current_first else np.flatnonzero(np.arange(bsz * k) % k >= 2)
@@ -247,8 +249,8 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         cand = kin[active][:, None, :] + mesh[active][:, None, None] * step_dirs  # (A, nd, 4)
         np.clip(cand, LOWER, UPPER, out=cand)
         f = cand[..., 0]
-        np.minimum(cand[..., 1], s_lim - 30.0 * f, out=cand[..., 1])
-        np.minimum(cand[..., 2], p_lim - 26.0 * f, out=cand[..., 2])
+        np.minimum(cand[..., 1], s_lim - s_slope * f, out=cand[..., 1])
+        np.minimum(cand[..., 2], p_lim - p_slope * f, out=cand[..., 2])
         n_a = len(active)
         n_u = len(unscored)
         gaits = np.empty((n_u + nd * n_a, 5))

@@ -9,6 +9,7 @@ from analysis.inverse import ALGORITHMS, Selector, Weights
 from analysis.inverse.check import random_cases
 from analysis.inverse.forward import AnalyticModel, CountingModel
 from analysis.inverse.space import feasible, stroke_limit
+from domain.attainable import limits
 
 CURRENT = np.array([1.25, 30.0, 20.0, 0.0, 0.0])
 
@@ -45,7 +46,7 @@ def test_pure_thrust_meets_an_attainable_request(selector):
 def test_an_unreachable_request_gets_the_maximum_thrust(algorithm, analytic):
     # the maximum lies on Eq. 1's stroke edge: scan it finely (pitch and offset at their best for each f)
     f = np.linspace(0.75, 2.0, 5001)
-    edge = np.column_stack([f, stroke_limit(f), np.minimum(35.0, 75.0 - 26.0 * f - 1e-6), np.full_like(f, -22.5),
+    edge = np.column_stack([f, stroke_limit(f), np.minimum(35.0, limits(f)[1] - 1e-6), np.full_like(f, -22.5),
                             np.zeros_like(f)])
     t_max = analytic.predict(edge)[0].max()
     if algorithm == "hooke-jeeves-classic":
