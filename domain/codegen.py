@@ -25,8 +25,8 @@ _SOURCE = "domain/attainable.py and domain/channels.toml (domain/codegen.py)"
 def c_double(x: float) -> str:
     """`x` as a C double literal: Python's shortest repr, which reads back as the same double in C as in Python.
 
-    The domain's values are written that way in domain/channels.toml (270/65536 as 0.004119873046875: exact, a
-    dyadic fraction; 6.6/65536 as 0.0001007080078125, the nearest double), so the header carries the same text.
+    domain/channels.toml writes its values the same way (an exact dyadic fraction, or the text of the nearest
+    double), so the header carries the file's own text and C reads the very doubles Python does.
     """
     x = float(x)
     if not math.isfinite(x):

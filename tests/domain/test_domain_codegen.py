@@ -58,7 +58,8 @@ def test_header_carries_the_domain() -> None:
     assert float(d["FIN_DOMAIN_STROKE_LIMIT_SLOPE_DEG_PER_HZ"]) == attainable.STROKE_LIMIT[1]
     assert float(d["FIN_DOMAIN_PITCH_LIMIT_INTERCEPT_DEG"]) == attainable.PITCH_LIMIT[0]
     assert float(d["FIN_DOMAIN_PITCH_LIMIT_SLOPE_DEG_PER_HZ"]) == attainable.PITCH_LIMIT[1]
-    assert "97.0 - 30.0 * f" in text and "75.0 - 26.0 * f" in text
+    for intercept, slope in (attainable.STROKE_LIMIT, attainable.PITCH_LIMIT):  # Eq. 1 as people read it
+        assert f"{intercept!r} - {slope!r} * f" in text
     assert int(d["FIN_DOMAIN_ADC_CHANNELS"]) == len(channels.CHANNELS)
     listed = re.search(r"^#define FIN_DOMAIN_ADC_LIST\(X\) (.*)$", text, re.M)
     assert listed and listed.group(1) == " ".join(f"X({c.field.upper()})" for c in channels.CHANNELS)
