@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import time
 from pathlib import Path
 
@@ -36,17 +37,41 @@ def _gait(text: str) -> np.ndarray:
     return np.array(values)
 
 
-def _selector(models: str, material: str, family: str, algorithm: str, steps: StepSizes, objective: str = "thrust"):
+def _risk(risk: float, max_spread: float | None, max_power: float | None):  # type: ignore[no-untyped-def]
+    from analysis.inverse.risk import Risk
+
+    try:
+        return Risk(risk, math.inf if max_spread is None else max_spread, math.inf if max_power is None else max_power)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+def _selector(models: str, material: str, family: str, algorithm: str, steps: StepSizes, objective: str = "thrust",
+              risk: object = None, threads: int = 1):  # type: ignore[no-untyped-def]
     from analysis.inverse.forward import load_forward_model
     from analysis.inverse.search import Selector
-    from analysis.inverse.threads import single_thread_blas
+    from analysis.inverse.threads import decision_threads
 
-    single_thread_blas()  # one decision's small batches: extra BLAS threads only contend (docs/inverse.md)
     try:
         model = load_forward_model(models, material, family)
-        return model, Selector(model, algorithm, steps, objective=objective)  # (checks the model's predictions)
+        # one decision's small batches: extra BLAS or torch threads only contend (docs/inverse.md, "Threads")
+        decision_threads(threads)
+        return model, Selector(model, algorithm, steps, objective=objective,  # (checks the model's predictions)
+                               risk=risk)  # type: ignore[arg-type]
     except (RuntimeError, ValueError, OSError) as exc:
         raise click.ClickException(f"{models} ({material}, {family}): {exc}") from None
+
+
+def _untrained(sel: object, target: float, models: str, material: str, family: str) -> None:
+    """Refuse, in one line, a request that only gaits of an untrained direction could meet."""
+    directions = sel.directions  # type: ignore[attr-defined]
+    need = 1 if target < 0 else 0
+    if need not in directions:
+        have = "forward" if directions == (0,) else "backward"
+        raise click.ClickException(
+            f"--target {target:+g} N needs {'backward' if need else 'forward'} gaits, and the {material} {family} "
+            f"models under {models} were trained on {have} gaits only (their card: directions {list(directions)}); "
+            "record backward twins (grid.directions = [\"forward\", \"backward\"], docs/campaign.md) and retrain")
 
 
 common = [
@@ -55,6 +80,13 @@ common = [
     click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gps", show_default=True),
     click.option("--steps", default="0.25,10,10,22.5", show_default=True,
                  help="equivalent step sizes s_i: Hz, deg, deg, deg (Eq. loss3)"),
+    click.option("--risk", "risk", type=float, default=0.0, show_default=True,
+                 help="kappa: sigma units added to L_T and to the power (|T*-T| + kappa sigma_T, P + kappa sigma_P)"),
+    click.option("--max-spread", type=float, default=None, help="exclude gaits whose thrust sigma exceeds this (N)"),
+    click.option("--max-power", type=float, default=None,
+                 help="power ceiling (W) judged on the 90 % upper bound: no gait predicted to exceed it is chosen"),
+    click.option("--threads", type=int, default=1, show_default=True,
+                 help="torch intra-op threads per decision (numpy's BLAS always gets one)"),
 ]
 
 
@@ -74,19 +106,30 @@ def _common(f):  # type: ignore[no-untyped-def]
 @click.option("--json", "as_json", is_flag=True, help="one JSON object instead of text")
 @_common
 def inverse(models: str, current: str, target: float, weights: str, objective: str, as_json: bool, material: str,
-            family: str, algorithm: str, steps: str) -> None:
+            family: str, algorithm: str, steps: str, risk: float, max_spread: float | None, max_power: float | None,
+            threads: int) -> None:
     """Pick the next gait for a thrust request (MODELS: 'analytic' or a MODELS directory)."""
+    from analysis.inverse.risk import NoFeasibleGait
+
     w = _parse(Weights, weights)
-    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps), objective)  # type: ignore
+    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps), objective,  # type: ignore
+                       _risk(risk, max_spread, max_power), threads)
+    _untrained(sel, target, models, material, family)
     t0 = time.perf_counter()
-    res = sel.select(_gait(current), target, w)  # type: ignore[arg-type]
+    try:
+        res = sel.select(_gait(current), target, w)  # type: ignore[arg-type]
+    except NoFeasibleGait as exc:
+        raise click.ClickException(str(exc)) from None
     ms = 1e3 * (time.perf_counter() - t0)
+    (t_lo, t_hi), (p_lo, p_hi) = res.interval()
     g = res.gait
     out = {"gait": {"frequency_hz": g[0], "stroke_amplitude_deg": g[1], "pitch_amplitude_deg": g[2],
                     "stroke_pitch_offset_deg": g[3], "direction": int(g[4])},
            "predicted_thrust_n": res.thrust_n, "predicted_power_w": res.power_w, "loss_thrust_n": res.loss_thrust,
            "loss_kinematic": res.loss_kinematic, "loss_power_w": res.loss_power, "loss": res.loss,
-           "evaluations": res.evaluations, "model_calls": res.model_calls, "search_ms": ms, "algorithm": algorithm}
+           "evaluations": res.evaluations, "model_calls": res.model_calls, "search_ms": ms, "algorithm": algorithm,
+           "inside_domain": res.inside, "thrust_interval_n": [t_lo, t_hi], "power_interval_w": [p_lo, p_hi],
+           "risk": risk}
     if res.power_w < 0:
         click.echo(f"warning: the {family} model predicts negative power ({res.power_w:.3f} W) for this gait: it "
                    "extrapolates here and the power term rewards that; prefer a better-fitting family "
@@ -96,7 +139,14 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
         return
     click.echo(f"gait      f {g[0]:.3f} Hz  stroke {g[1]:.2f} deg  pitch {g[2]:.2f} deg  offset {g[3]:.2f} deg  "
                f"{'backward' if g[4] else 'forward'}")
-    click.echo(f"predicted thrust {res.thrust_n:+.4f} N  power {res.power_w:.4f} W")
+    if res.thrust_sigma_n or res.power_sigma_w:
+        click.echo(f"predicted thrust {res.thrust_n:+.4f} N (90 %: {t_lo:+.4f} .. {t_hi:+.4f})  power "
+                   f"{res.power_w:.4f} W (90 %: {p_lo:.4f} .. {p_hi:.4f})")
+    else:
+        click.echo(f"predicted thrust {res.thrust_n:+.4f} N  power {res.power_w:.4f} W  (no interval: this model "
+                   "gives none)")
+    click.echo(f"domain    {'inside' if res.inside else 'OUTSIDE'} the models' validity domain "
+               f"(trained directions: {', '.join('backward' if d else 'forward' for d in sel.directions)})")
     click.echo(f"losses    L_T {res.loss_thrust:.4f} N  L_K {res.loss_kinematic:.4f}  L_P {res.loss_power:.4f} W  "
                f"L {res.loss:.4f}")
     click.echo(f"search    {algorithm}: {ms:.2f} ms, {res.evaluations} gaits in {res.model_calls} model calls")
@@ -121,7 +171,7 @@ RUN_FILES = ("cycles.csv", "summary.json", "trajectory.png", "losses.png", "devi
 @_common
 def closed_loop(plant_models: str | None, device: str | None, models: str, mission: str, cycles: int, weights: str,
                 seed: int, out_dir: str, record: bool, material: str, family: str, algorithm: str,
-                steps: str) -> None:
+                steps: str, risk: float, max_spread: float | None, max_power: float | None, threads: int) -> None:
     """Fly a mission: controller -> inverse -> plant (a forward model or a device) -> vehicle, per flap cycle.
 
     With --device the run is hardware in the loop and, unless --no-record, the device link is recorded into
@@ -130,6 +180,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     from analysis.closed_loop.controller import Mission
     from analysis.closed_loop.loop import ModelPlant, run_closed_loop, summary
     from analysis.closed_loop.plots import plot_run
+    from analysis.inverse.risk import NoFeasibleGait
 
     held = [name for name in RUN_FILES if (Path(out_dir) / name).exists()]
     if held:
@@ -140,7 +191,8 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         raise click.UsageError("give exactly one of --plant MODELS or --device URL")
     m = _parse(Mission, mission)
     w = _parse(Weights, weights)
-    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps))  # type: ignore[arg-type]
+    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps),  # type: ignore[arg-type]
+                       risk=_risk(risk, max_spread, max_power), threads=threads)
     from bench.device import DeviceError
     from bench.transport import TransportError
 
@@ -152,7 +204,8 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         except (DeviceError, TransportError, OSError) as exc:
             raise click.ClickException(f"--device {device}: {exc}") from None
     else:
-        plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS)  # type: ignore
+        plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS,  # type: ignore
+                                   threads=threads)
         plant = ModelPlant(plant_model, seed=seed)
     from tqdm import tqdm
 
@@ -162,6 +215,9 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     lo, hi = reachable_thrust(sel.model)
     gains = ControllerGains(max_thrust_n=hi, min_thrust_n=lo)
     click.echo(f"requests limited to the selector's reachable thrust {lo:+.3f} .. {hi:+.3f} N")
+    if 1 not in sel.directions:
+        click.echo(f"the models know forward gaits only: requests below {lo:+.3f} N (braking) are limited to it; "
+                   "record backward twins to brake by flapping backwards (docs/campaign.md)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     recorder = None
@@ -169,7 +225,8 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         from analysis.closed_loop.recording import LoopRecorder
 
         spec = {"mission": mission, "cycles": cycles, "weights": weights, "seed": seed, "models": models,
-                "material": material, "family": family, "algorithm": algorithm, "steps": steps}
+                "material": material, "family": family, "algorithm": algorithm, "steps": steps, "risk": risk,
+                "max_spread": max_spread, "max_power": max_power}
         recorder = LoopRecorder(out, plant, device, spec)  # type: ignore[arg-type]
 
     def on_cycle(r: object) -> None:
@@ -184,6 +241,8 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     except (DeviceError, TransportError) as exc:
         kept = f"; what it recorded is in {recorder.recorder.final}" if recorder is not None else ""
         raise click.ClickException(f"--device {device}: {exc}{kept}") from None
+    except NoFeasibleGait as exc:
+        raise click.ClickException(str(exc)) from None
     finally:
         if device is not None:
             plant.close()  # type: ignore[union-attr]
@@ -221,15 +280,19 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
 @click.option("--chunk", type=int, default=33, show_default=True, help="weight combinations per work unit")
 @click.option("--limit", type=int, default=None, help="stop after this many new chunks (a partial run)")
 @click.option("--no-plots", is_flag=True)
+@click.option("--risk", "risk", type=float, default=0.0, show_default=True, help="kappa (see `finbench inverse`)")
+@click.option("--max-spread", type=float, default=None, help="exclude gaits whose thrust sigma exceeds this (N)")
+@click.option("--max-power", type=float, default=None, help="power ceiling (W) on the 90 % upper bound")
 def sweep(models: str, out_dir: str, jobs: int, materials: str, request_sets: str, family: str, algorithm: str,
-          seed: int, chunk: int, limit: int | None, no_plots: bool) -> None:
+          seed: int, chunk: int, limit: int | None, no_plots: bool, risk: float, max_spread: float | None,
+          max_power: float | None) -> None:
     """The paper's weight sweep: 231 weights x 1000 requests x materials x request sets, resumable."""
     import os
 
     from analysis.sweep import SweepSpec, headline, run_sweep
 
     spec = SweepSpec(models, family, tuple(materials.split(",")), tuple(request_sets.split(",")), algorithm,
-                     seed=seed, chunk_weights=chunk)
+                     seed=seed, chunk_weights=chunk, risk=_risk(risk, max_spread, max_power))
     t0 = time.perf_counter()
     rows = run_sweep(spec, out_dir, jobs or os.cpu_count() or 1, limit)
     click.echo(f"{len(rows)} weight rows in {out_dir}/results.jsonl ({time.perf_counter() - t0:.1f} s this run)")

@@ -16,6 +16,7 @@ import numpy as np
 from analysis.fom import figure_of_merit, tip_speed
 from analysis.inverse.forward import ForwardModel, load_forward_model
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes
+from analysis.inverse.risk import Risk
 from analysis.inverse.search import SearchConfig, Selector
 from domain.materials import MATERIALS
 
@@ -74,10 +75,14 @@ class SweepSpec:
     requests_drawn: int = REQUESTS_DRAWN
     steps: StepSizes = DEFAULT_STEPS
     config: SearchConfig = field(default_factory=SearchConfig)
+    risk: Risk = field(default_factory=Risk)
 
     def digest(self) -> str:
-        """Short hash of every setting."""
-        return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+        """Short hash of every setting (neutral risk settings leave it as it was before they existed)."""
+        d = asdict(self)
+        if self.risk == Risk():
+            d.pop("risk")
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
 @dataclass(frozen=True)
@@ -125,11 +130,11 @@ _MODELS: dict[tuple[str, str, str], ForwardModel] = {}
 
 def run_chunk(spec: SweepSpec, chunk: Chunk) -> dict[str, Any]:
     """Compute one chunk (in a worker process; one torch thread); returns its results line."""
-    _one_thread()
     key = (spec.models, chunk.material, spec.family)
     if key not in _MODELS:
         _MODELS[key] = load_forward_model(spec.models, chunk.material, spec.family)
-    selector = Selector(_MODELS[key], spec.algorithm, spec.steps, spec.config)
+    _one_thread()  # after the load: torch is imported by then, and gets its one thread
+    selector = Selector(_MODELS[key], spec.algorithm, spec.steps, spec.config, risk=spec.risk)
     requests = request_set(chunk.request_set, spec.seed, spec.requests_drawn)
     rows = run_sequences(selector, requests, weight_grid(spec.weight_step)[chunk.first:chunk.stop], spec.seed)
     for r in rows:

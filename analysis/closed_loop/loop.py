@@ -63,6 +63,12 @@ class CycleRecord:
     position_m: float
     speed_m_s: float
     evaluations: int
+    #: the decision's 90 % prediction interval (mean +- 1.645 sigma; the mean itself when the model gives none)
+    predicted_thrust_lo_n: float = float("nan")
+    predicted_thrust_hi_n: float = float("nan")
+    predicted_power_lo_w: float = float("nan")
+    predicted_power_hi_w: float = float("nan")
+    inside_domain: bool = True
 
     def as_dict(self) -> dict[str, float | int]:
         """Plain dict (a CSV/JSON row)."""
@@ -82,10 +88,11 @@ def run_closed_loop(mission: Mission, selector: Selector, plant: Plant, weights:
         res = selector.select(gait, request, weights, seed + k)
         thrust, power = plant.run_cycle(res.gait)
         ref, _ = mission.reference(state.t_s)
+        (t_lo, t_hi), (p_lo, p_hi) = res.interval()
         rec = CycleRecord(
             k, state.t_s, request, *(float(v) for v in res.gait[:4]), int(res.gait[4]), res.thrust_n, res.power_w,
             thrust, power, res.loss_thrust, res.loss_kinematic, res.loss_power, abs(request - thrust), ref,
-            state.position_m, state.speed_m_s, res.evaluations,
+            state.position_m, state.speed_m_s, res.evaluations, t_lo, t_hi, p_lo, p_hi, res.inside,
         )
         records.append(rec)
         if on_cycle is not None:

@@ -66,12 +66,16 @@ class AnalyticModel:
 
 
 def reachable_thrust(model: ForwardModel) -> tuple[float, float]:
-    """(most backward, most forward) predicted thrust (N) over a coarse feasible table of both directions."""
+    """(most backward, most forward) predicted thrust (N) over a coarse feasible table of both directions, of the
+    gaits the search may choose (a risk.Guarded model: its trained directions and validity domain)."""
+    from analysis.inverse.risk import for_search
     from analysis.inverse.space import coarse_table, make_gaits
 
     kin = coarse_table((11, 12, 12, 4))
-    thrust = np.concatenate([np.asarray(model.predict(make_gaits(kin, d))[0], float) for d in (0, 1)])
-    return float(thrust.min()), float(thrust.max())
+    thrust = np.concatenate([for_search(model, make_gaits(kin, d))[0] for d in (0, 1)])
+    if not np.isfinite(thrust).any():
+        raise ValueError("no gait of the search table lies inside the model's validity domain; retrain the model")
+    return float(np.nanmin(thrust)), float(np.nanmax(thrust))
 
 
 class CountingModel:

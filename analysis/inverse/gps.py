@@ -16,6 +16,7 @@ import numpy as np
 
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import StepSizes
+from analysis.inverse.risk import Guarded, for_search, pessimistic
 from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
 from domain.attainable import PITCH_LIMIT, STROKE_LIMIT
 
@@ -30,7 +31,9 @@ _DIRS = np.concatenate([np.eye(4), -np.eye(4)])
 @dataclass(frozen=True)
 class Table:
     """The search step's table: gaits (M, 5) (forward half first), predicted thrust and power (M,), and for the
-    ranking, in float32: rows [z (4), |z|^2, 1] (6, M) of the signed scaled kinematics z, thrust and power."""
+    ranking, in float32: rows [z (4), |z|^2, 1] (6, M) of the signed scaled kinematics z, thrust and power.
+    Thrust is NaN where the model's feasible set excludes the gait (analysis.inverse.risk); `penalty` (M,) is the
+    risk term kappa sigma_T added to L_T (zeros without a Risk)."""
 
     gaits: np.ndarray
     thrust: np.ndarray
@@ -38,16 +41,17 @@ class Table:
     rank_rows: np.ndarray
     thrust32: np.ndarray
     power32: np.ndarray
+    penalty: np.ndarray
+    penalty32: np.ndarray
 
     @classmethod
     def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes) -> Table:
         """Predict the table once (in batches of TABLE_CHUNK: bounds the LSTM's activation memory)."""
         kin = coarse_table(axes)
         gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
-        parts = [model.predict(gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
-        thrust = np.concatenate([np.asarray(t, float) for t, _ in parts])
-        power = np.concatenate([np.asarray(p, float) for _, p in parts])
-        bad = ~(np.isfinite(thrust) & np.isfinite(power))
+        parts = [_assess(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
+        thrust, power, penalty, excluded = (np.concatenate([part[j] for part in parts]) for j in range(4))
+        bad = ~(np.isfinite(thrust) & np.isfinite(power) & np.isfinite(penalty))
         if bad.any():
             g = gaits[np.argmax(bad)]
             raise ValueError(f"the forward model predicts non-finite thrust or power for {int(bad.sum())} of the "
@@ -57,7 +61,9 @@ class Table:
         z = _signed_scaled(gaits, steps)
         # C order: the ranking's (B, 6) x (6, M) product runs ~6x slower on the F-ordered vstack (65 vs 10 us)
         rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32, order="C")
-        return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32))
+        thrust = np.where(excluded, np.nan, thrust)
+        return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32), penalty,
+                   penalty.astype(np.float32))
 
     def rank(self, z0: np.ndarray, target: np.ndarray, weights: np.ndarray, current_dir: np.ndarray,
              steps: StepSizes, objective: str, per_direction: int) -> np.ndarray:
@@ -82,6 +88,8 @@ class Table:
         shared = bool(np.all(target == target[0]))
         tgt = np.asarray(target[:1] if shared else target, np.float32)[:, None]
         l_t = np.abs(tgt - self.thrust32[None])
+        if self.penalty32.any():
+            l_t += self.penalty32[None]
         if objective == "eta":
             with np.errstate(divide="ignore", invalid="ignore"):
                 l_t = np.where(self.power32 > 0, l_t / self.power32, np.inf).astype(np.float32)
@@ -91,8 +99,7 @@ class Table:
             l_t *= w[:, 0:1]
             d += l_t
             d += w[:, 2:3] * self.power32[None]
-        if objective == "eta":
-            d[~np.isfinite(d)] = np.inf
+        d[~np.isfinite(d)] = np.inf  # excluded gaits (NaN thrust) and eta's non-positive powers
         half = d.shape[1] // 2
         if per_direction == 1:
             return np.column_stack([np.argmin(d[:, :half], axis=1), half + np.argmin(d[:, half:], axis=1)])
@@ -157,7 +164,8 @@ class Starts:
         if k > 2:
             kin[:, 2:] = table.gaits[picks, :4]  # type: ignore[union-attr]
             direction[:, 2:] = table.gaits[picks, 4]  # type: ignore[union-attr]
-            thrust[:, 2:] = table.thrust[picks]  # type: ignore[union-attr]
+            thrust[:, 2:] = pessimistic(table.thrust[picks], table.penalty[picks],  # type: ignore[union-attr]
+                                        target[:, None])
             power[:, 2:] = table.power[picks]  # type: ignore[union-attr]
         const = np.empty((bsz, k, 13))
         const[..., 0:4] = 1.0 / steps.as_array()
@@ -176,15 +184,18 @@ class Starts:
         """Rows of the current gaits and twins: not scored by `build` (a search scores them in a model call)."""
         return np.flatnonzero(np.arange(len(self.loss)) % self.k < 2)
 
-    def set_predictions(self, rows: np.ndarray, objective: str, thrust: np.ndarray, power: np.ndarray) -> None:
-        """The predictions of the points `rows` and their Eq. loss1."""
+    def set_predictions(self, rows: np.ndarray, objective: str, thrust: np.ndarray, power: np.ndarray,
+                        penalty: np.ndarray | None = None) -> None:
+        """The predictions of the points `rows` (with their risk penalty) and their Eq. loss1."""
+        if penalty is not None:
+            thrust = pessimistic(thrust, penalty, self.const[rows, 8])
         self.thrust[rows], self.power[rows] = thrust, power
         self.loss[rows] = point_loss(objective, self.const[rows], self.kin[rows], self.thrust[rows], self.power[rows])
 
     def score(self, model: ForwardModel, objective: str, rows: np.ndarray) -> int:
         """Predict the points `rows` in a model call of their own; returns the evaluations (len(rows))."""
-        t, p = model.predict(np.column_stack([self.kin[rows], self.direction[rows]]))
-        self.set_predictions(rows, objective, np.asarray(t, float), np.asarray(p, float))
+        t, p, pen = for_search(model, np.column_stack([self.kin[rows], self.direction[rows]]))
+        self.set_predictions(rows, objective, t, p, pen)
         return len(rows)
 
     def best(self, evaluations: int, calls: int) -> GpsOutcome:
@@ -259,13 +270,13 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         if n_u:
             gaits[:n_u, :4] = kin[unscored]
             gaits[:n_u, 4] = direction[unscored]
-        t_all, p_all, n_eval = _predict_unique(model, gaits)
+        t_all, p_all, pen_all, n_eval = _predict_unique(model, gaits)
         calls += 1
         evaluations += n_eval
         if n_u:
-            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u])
+            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u], pen_all[:n_u])
             unscored = unscored[:0]
-        t_c = t_all[n_u:].reshape(n_a, nd)
+        t_c = pessimistic(t_all[n_u:].reshape(n_a, nd), pen_all[n_u:].reshape(n_a, nd), const[active, 8:9])
         p_c = p_all[n_u:].reshape(n_a, nd)
         lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
         best = np.argmin(lc, axis=1)
@@ -285,8 +296,19 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     return pts.best(evaluations, calls)
 
 
-def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """Thrust and power of every gait (N, 5), each distinct gait predicted once when the batch is large.
+def _assess(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(thrust, power for the loss, thrust penalty, excluded) of gaits (the table keeps exclusions apart from a
+    broken model's non-finite predictions)."""
+    if isinstance(model, Guarded):
+        return model.assess(gaits)
+    t, p = model.predict(gaits)
+    t = np.asarray(t, float)
+    return t, np.asarray(p, float), np.zeros_like(t), np.zeros(len(t), bool)
+
+
+def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Thrust, power and thrust penalty (analysis.inverse.risk.for_search) of every gait (N, 5), each distinct gait
+    predicted once when the batch is large.
 
     In the sweep's lockstep batches many weights poll from the same table start, so about half the candidates
     repeat (measured: 49 % unique over 100 requests x 33 weights); single decisions (< DEDUPE_MIN gaits) skip it,
@@ -294,12 +316,12 @@ def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray,
     the LSTM, ~27 us per gait, halves its sweep time).
     """
     if len(gaits) < DEDUPE_MIN or not getattr(model, "dedupe_batches", False):
-        t, p = model.predict(gaits)
-        return np.asarray(t, float), np.asarray(p, float), len(gaits)
+        t, p, pen = for_search(model, gaits)
+        return t, p, pen, len(gaits)
     key = np.ascontiguousarray(gaits).view(np.dtype((np.void, gaits.dtype.itemsize * gaits.shape[1]))).ravel()
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    t, p = model.predict(gaits[first])
-    return np.asarray(t, float)[inverse], np.asarray(p, float)[inverse], len(first)
+    t, p, pen = for_search(model, gaits[first])
+    return t[inverse], p[inverse], pen[inverse], len(first)
 
 
 def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: ignore[no-untyped-def]

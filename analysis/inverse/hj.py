@@ -17,6 +17,7 @@ import numpy as np
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import GpsOutcome, Starts, Table, dropped_starts, point_loss
 from analysis.inverse.losses import StepSizes
+from analysis.inverse.risk import for_search, pessimistic
 from analysis.inverse.space import project, project_stencil
 
 #: the 3^4 stencil: offsets in {-1, 0, +1} per coordinate; row index sum((o_j + 1) 3^j), so +-e_j is +-3^j away
@@ -55,11 +56,11 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.n
         gaits = np.empty((n_a * ns, 5))
         gaits[:, :4] = cand.reshape(-1, 4)
         gaits[:, 4] = np.repeat(direction[active], ns)
-        t_all, p_all = model.predict(gaits)
+        t_all, p_all, pen_all = for_search(model, gaits)
         calls += 1
         evaluations += len(gaits)
-        t_c = np.asarray(t_all, float).reshape(n_a, ns)
-        p_c = np.asarray(p_all, float).reshape(n_a, ns)
+        t_c = pessimistic(t_all.reshape(n_a, ns), pen_all.reshape(n_a, ns), const[active, 8:9])
+        p_c = p_all.reshape(n_a, ns)
         lc = point_loss(objective, const[active][:, None, :], cand, t_c, p_c)
         # a centre that is its base keeps the base's loss (as the sequential walk compares against it), so a
         # model whose last bits depend on the batch cannot make staying put look like a success

@@ -8,6 +8,7 @@ import numpy as np
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import GpsOutcome, Starts, Table, point_loss
 from analysis.inverse.losses import StepSizes
+from analysis.inverse.risk import for_search, pessimistic
 from analysis.inverse.space import project, sample_feasible
 
 
@@ -38,14 +39,14 @@ def monte_carlo(model: ForwardModel, table: Table | None, current: np.ndarray, t
         gaits[:n_u, 4] = direction[unscored]
         gaits[n_u:, :4] = cand.reshape(-1, 4)
         gaits[n_u:, 4] = np.repeat(direction, n)
-        t_all, p_all = model.predict(gaits)
-        t_all, p_all = np.asarray(t_all, float), np.asarray(p_all, float)
+        t_all, p_all, pen_all = for_search(model, gaits)
         calls += 1
         evaluations += len(gaits)
         if n_u:
-            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u])
+            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u], pen_all[:n_u])
             unscored = unscored[:0]
-        t_c, p_c = t_all[n_u:].reshape(n_pts, n), p_all[n_u:].reshape(n_pts, n)
+        t_c = pessimistic(t_all[n_u:].reshape(n_pts, n), pen_all[n_u:].reshape(n_pts, n), const[:, 8:9])
+        p_c = p_all[n_u:].reshape(n_pts, n)
         lc = point_loss(objective, const[:, None, :], cand, t_c, p_c)
         best = np.argmin(lc, axis=1)
         rows = np.arange(n_pts)

@@ -14,6 +14,7 @@ from analysis.inverse.losses import (
     thrust_loss,
     total_loss,
 )
+from analysis.inverse.risk import for_search, pessimistic
 from analysis.inverse.space import make_gaits
 
 
@@ -58,10 +59,11 @@ class Evaluator:
     def __call__(self, owner: np.ndarray, kin: np.ndarray, direction: np.ndarray) -> Scored:
         """Evaluate kinematics (M, 4) with directions (M,) for problems `owner` (M,) in one model call."""
         gaits = make_gaits(kin, direction)
-        thrust, power = self.model.predict(gaits)
+        thrust, power, penalty = for_search(self.model, gaits)
+        thrust = pessimistic(thrust, penalty, self.problems.target[owner])
         self.calls += 1
         self.gaits += len(gaits)
-        return Scored(self.score(owner, gaits, thrust, power), np.asarray(thrust), np.asarray(power))
+        return Scored(self.score(owner, gaits, thrust, power), thrust, power)
 
     def score(self, owner: np.ndarray, gaits: np.ndarray, thrust: np.ndarray, power: np.ndarray) -> np.ndarray:
         """Eq. loss1 for gaits whose predictions are known (no model call)."""

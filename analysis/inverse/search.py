@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,11 +11,22 @@ from analysis.fom import efficiency_loss, tip_speed
 from analysis.inverse.algorithms import Incumbents, hooke_jeeves
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.gps import GpsOutcome, Table, gps
+from analysis.inverse.gps import _loss as total_loss
 from analysis.inverse.gps import _signed_scaled as _signed_scaled_rows
 from analysis.inverse.hj import hooke_jeeves_stencil
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights, kinematic_loss, thrust_loss
 from analysis.inverse.mc import monte_carlo
 from analysis.inverse.problem import Evaluator, Problems
+from analysis.inverse.risk import (
+    Z90,
+    Guarded,
+    NoFeasibleGait,
+    Risk,
+    pessimistic,
+    predict_sigma,
+    trained_directions,
+    validity_of,
+)
 from analysis.inverse.space import make_gaits, project
 
 ALGORITHMS = ("gps", "hooke-jeeves", "monte-carlo")
@@ -66,14 +78,20 @@ class BatchResult:
     loss_eta: np.ndarray
     evaluations: int
     model_calls: int
+    thrust_sigma_n: np.ndarray | None = None  #: the model's calibrated sigma (mean +- 1.645 sigma: 90 %), 0 if none
+    power_sigma_w: np.ndarray | None = None
+    inside: np.ndarray | None = None  #: whether each chosen gait is inside the model's validity domain
 
     def item(self, i: int, algorithm: str) -> SearchResult:
         """Decision i as a SearchResult (evaluations shared out evenly over the batch)."""
         n = len(self.loss)
+        st = 0.0 if self.thrust_sigma_n is None else float(self.thrust_sigma_n[i])
+        sp = 0.0 if self.power_sigma_w is None else float(self.power_sigma_w[i])
         return SearchResult(
             self.gait[i].copy(), float(self.thrust_n[i]), float(self.power_w[i]), float(self.loss_thrust[i]),
             float(self.loss_kinematic[i]), float(self.loss_power[i]), float(self.loss[i]), float(self.loss_eta[i]),
-            self.evaluations // n, self.model_calls, algorithm,
+            self.evaluations // n, self.model_calls, algorithm, st, sp,
+            True if self.inside is None else bool(self.inside[i]),
         )
 
 
@@ -92,6 +110,14 @@ class SearchResult:
     evaluations: int
     model_calls: int
     algorithm: str
+    thrust_sigma_n: float = 0.0  #: calibrated sigma of the predicted thrust (0: the model gives none)
+    power_sigma_w: float = 0.0
+    inside: bool = True  #: the gait lies inside the model's validity domain (always, for a model without one)
+
+    def interval(self, z: float = Z90) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((thrust low, high), (power low, high)) at mean +- z sigma (default: the 90 % interval)."""
+        return ((self.thrust_n - z * self.thrust_sigma_n, self.thrust_n + z * self.thrust_sigma_n),
+                (self.power_w - z * self.power_sigma_w, self.power_w + z * self.power_sigma_w))
 
 
 class Selector:
@@ -102,12 +128,21 @@ class Selector:
     """
 
     def __init__(self, model: ForwardModel, algorithm: str = "gps", steps: StepSizes = DEFAULT_STEPS,
-                 config: SearchConfig | None = None, objective: str = "thrust") -> None:
+                 config: SearchConfig | None = None, objective: str = "thrust", risk: Risk | None = None) -> None:
         if algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
         if objective not in ("thrust", "eta"):
             raise ValueError(f"objective must be 'thrust' or 'eta', got {objective!r}")
-        self.model, self.algorithm, self.steps = model, algorithm, steps
+        self.risk = risk or Risk()
+        self.base_model = model
+        #: the search's model: bounded by the validity domain and trained directions, risk-weighted, results with
+        #: the model's sigma (risk.Guarded); a model with no domain and no sigma, under neutral settings, is searched
+        #: as it is
+        guarded = (not self.risk.neutral or (self.risk.domain and validity_of(model) is not None)
+                   or hasattr(model, "predict_sigma"))
+        self.model = Guarded(model, self.risk) if guarded else model
+        self.directions = trained_directions(model) if self.risk.domain else (0, 1)
+        self.algorithm, self.steps = algorithm, steps
         self.config = config or SearchConfig()
         c = self.config
         if c.hj_exploration not in ("auto", "stencil", "sequential"):
@@ -119,7 +154,7 @@ class Selector:
         self._table_starts = {"gps": c.table_starts, "monte-carlo": c.mc_table_starts,
                               "hooke-jeeves": c.hj_table_starts}[algorithm]
         uses_table = self._table_starts > 0
-        self.table = Table.build(model, self.config.table_axes, steps) if uses_table else None
+        self.table = Table.build(self.model, self.config.table_axes, steps) if uses_table else None
 
     def select(self, current: np.ndarray, target_n: float, weights: Weights, seed: int = 0) -> SearchResult:
         """The next gait for one decision (seed feeds Monte Carlo only)."""
@@ -137,15 +172,43 @@ class Selector:
         cur[:, :4] = project(cur[:, :4])
         problems = Problems(cur, np.asarray(target_n, float), np.atleast_2d(weights), self.steps, self.objective)
         if self.algorithm == "gps":
-            return self._gps(problems)
-        if self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil":
-            return self._hj_stencil(problems)
-        if self.algorithm == "monte-carlo":
-            return self._monte_carlo(problems, np.random.default_rng(seed))
-        ev = Evaluator(self.model, problems)
-        inc = self._starts(ev, problems)
-        self._hooke_jeeves_sequential(ev, inc)
-        return _finish(problems, inc, ev)
+            out = self._gps(problems)
+        elif self.algorithm == "hooke-jeeves" and self.hj_exploration == "stencil":
+            out = self._hj_stencil(problems)
+        elif self.algorithm == "monte-carlo":
+            out = self._monte_carlo(problems, np.random.default_rng(seed))
+        else:
+            ev = Evaluator(self.model, problems)
+            inc = self._starts(ev, problems)
+            self._hooke_jeeves_sequential(ev, inc)
+            out = _finish(problems, inc, ev)
+        return out if self.model is self.base_model else self._described(problems, out)
+
+    def _described(self, problems: Problems, out: BatchResult) -> BatchResult:
+        """The chosen gaits with the model's own means, sigmas and domain (one more model call), the losses
+        reported without the risk terms; a decision that found no feasible gait raises NoFeasibleGait."""
+        if not np.all(np.isfinite(out.loss)):
+            i = int(np.argmax(~np.isfinite(out.loss)))
+            r = self.risk
+            limits = [f"trained directions {', '.join('backward' if d else 'forward' for d in self.directions)}"]
+            if math.isfinite(r.max_power_w):
+                limits.append(f"power upper bound <= {r.max_power_w:g} W")
+            if math.isfinite(r.max_spread_n):
+                limits.append(f"thrust spread <= {r.max_spread_n:g} N")
+            raise NoFeasibleGait(f"no gait inside the model's domain ({'; '.join(limits)}) can serve the request "
+                                 f"{problems.target[i]:+.3f} N; relax the limit, or record the gaits it needs "
+                                 "(docs/campaign.md)")
+        gait = out.gait
+        t, p, st, sp = predict_sigma(self.base_model, gait)
+        v = validity_of(self.base_model)
+        inside = np.asarray(v.inside(gait), bool) if v is not None else np.ones(len(gait), bool)
+        l_t = thrust_loss(problems.target, t)
+        l_k = out.loss_kinematic
+        w = np.atleast_2d(problems.weights)
+        l_eta = efficiency_loss(problems.target, t, p, tip_speed(gait[:, 1], gait[:, 0]))
+        loss = total_loss(self.objective, w[:, 0], w[:, 1], w[:, 2], problems.target, t, p, l_k)
+        return BatchResult(gait, t, p, l_t, l_k, p.copy(), loss, l_eta, out.evaluations, out.model_calls + 1, st, sp,
+                           inside)
 
     def _gps(self, problems: Problems) -> BatchResult:
         """GPS through the latency-oriented implementation (analysis.inverse.gps)."""
@@ -201,11 +264,12 @@ class Selector:
         gaits = t.gaits[picks]
         kp = picks.shape[1]
         owner = np.repeat(np.arange(bsz), kp)
-        loss = ev.score(owner, gaits.reshape(-1, 5), t.thrust[picks].ravel(), t.power[picks].ravel()).reshape(bsz, kp)
+        thrust = pessimistic(t.thrust[picks], t.penalty[picks], problems.target[:, None])
+        loss = ev.score(owner, gaits.reshape(-1, 5), thrust.ravel(), t.power[picks].ravel()).reshape(bsz, kp)
         return Incumbents(np.concatenate([inc.kin, gaits[..., :4]], axis=1),
                           np.concatenate([inc.direction, gaits[..., 4]], axis=1),
                           np.concatenate([inc.loss, loss], axis=1),
-                          np.concatenate([inc.thrust, t.thrust[picks]], axis=1),
+                          np.concatenate([inc.thrust, thrust], axis=1),
                           np.concatenate([inc.power, t.power[picks]], axis=1))
 
     @property

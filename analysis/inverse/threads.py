@@ -41,3 +41,18 @@ def single_thread_blas() -> int:
                 done += 1
                 break
     return done
+
+
+def decision_threads(torch_threads: int = 1) -> None:
+    """Threads for a process that decides gaits: one BLAS thread, and `torch_threads` intra-op threads for torch
+    when it is loaded (torch's default, one per core, let single LSTM decisions stall for seconds on a loaded
+    2-core machine: the device watchdog tripped; issue 16). Imports nothing that is not loaded already."""
+    import sys
+
+    if torch_threads < 1:
+        raise ValueError(f"--threads must be at least 1, got {torch_threads}")
+    single_thread_blas()
+    os.environ["OMP_NUM_THREADS"] = str(torch_threads)  # for processes started from this one
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(torch_threads)

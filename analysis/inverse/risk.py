@@ -1,0 +1,124 @@
+"""The search's view of a forward model: where it may search (the model's validity domain and trained directions),
+what a gait risks (the calibrated spread), and which gaits a power ceiling rules out.
+
+A gait outside the feasible set is given a NaN thrust, so its loss is +inf everywhere the search compares losses;
+the risk-weighted loss (docs/inverse.md, "Risk") is |T* - T| + kappa sigma_T for the thrust term and
+P + kappa sigma_P for the power term: the search sees the power's upper bound as its power and the thrust made
+pessimistic towards the target (`pessimistic`), which gives exactly that loss for any target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: sigma multiple of the two-sided 90 % interval (the models' sigma is calibrated so that mean +- Z90 sigma is it)
+Z90 = 1.6448536269514722
+
+
+class NoFeasibleGait(ValueError):
+    """No gait inside the feasible set can serve the request; the message names the limit and the fix."""
+
+
+@dataclass(frozen=True)
+class Risk:
+    """Risk settings of a search: kappa (sigma units added to L_T and to the power), the largest thrust sigma a
+    chosen gait may have (N), the power ceiling judged on the 90 % upper bound (W), and whether the model's
+    validity domain and trained directions bound the search (default: yes)."""
+
+    kappa: float = 0.0
+    max_spread_n: float = math.inf
+    max_power_w: float = math.inf
+    domain: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.kappa) and self.kappa >= 0):
+            raise ValueError(f"--risk (kappa) must be a non-negative number, got {self.kappa}")
+        if not self.max_spread_n > 0:
+            raise ValueError(f"--max-spread must be a positive thrust spread in N, got {self.max_spread_n}")
+        if not self.max_power_w > 0:
+            raise ValueError(f"--max-power must be a positive power in W, got {self.max_power_w}")
+
+    @property
+    def neutral(self) -> bool:
+        """True when the settings change nothing for a model without spread or domain."""
+        return self.kappa == 0 and math.isinf(self.max_spread_n) and math.isinf(self.max_power_w)
+
+
+def validity_of(model: Any) -> Any | None:
+    """The model's validity domain (analysis.models: `.directions`, `.inside`, `.known`), None when it has none."""
+    v = getattr(model, "validity", None)
+    return v if v is not None and getattr(v, "known", True) else None
+
+
+def trained_directions(model: Any) -> tuple[int, ...]:
+    """The directions the model was trained on (both when it does not say)."""
+    v = validity_of(model)
+    return tuple(int(d) for d in v.directions) if v is not None else (0, 1)
+
+
+def predict_sigma(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(thrust, power, thrust sigma, power sigma) in one model call; sigma 0 for models without intervals."""
+    if hasattr(model, "predict_sigma"):
+        t, p, st, sp = model.predict_sigma(gaits)
+        return (np.asarray(t, float), np.asarray(p, float), np.asarray(st, float), np.asarray(sp, float))
+    t, p = model.predict(gaits)
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    return t, p, np.zeros_like(t), np.zeros_like(p)
+
+
+class Guarded:
+    """A forward model with a Risk: `assess` gives what the search compares; `predict` stays the model's own."""
+
+    def __init__(self, model: Any, risk: Risk) -> None:
+        self.model, self.risk = model, risk
+        self.name = getattr(model, "name", type(model).__name__)
+        self.dedupe_batches = bool(getattr(model, "dedupe_batches", False))
+        self.validity = validity_of(model) if risk.domain else None
+        self.directions = trained_directions(model) if risk.domain else (0, 1)
+
+    def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The model's mean thrust and power (no risk applied)."""
+        return self.model.predict(gaits)
+
+    def predict_sigma(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The model's means and sigmas."""
+        return predict_sigma(self.model, gaits)
+
+    def excluded(self, gaits: np.ndarray, power: np.ndarray, sigma_t: np.ndarray, sigma_p: np.ndarray) -> np.ndarray:
+        """Gaits the search may not choose: an untrained direction, outside the validity domain, a thrust sigma
+        over the limit, or a power upper bound (90 %) over the ceiling."""
+        g = np.atleast_2d(gaits)
+        out = ~np.isin(g[:, 4], self.directions)
+        if self.validity is not None:
+            out |= ~np.asarray(self.validity.inside(g), bool)
+        if math.isfinite(self.risk.max_spread_n):
+            out |= sigma_t > self.risk.max_spread_n
+        if math.isfinite(self.risk.max_power_w):
+            out |= power + Z90 * sigma_p > self.risk.max_power_w
+        return out
+
+    def assess(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(thrust mean, power for the loss = P + kappa sigma_P, thrust penalty kappa sigma_T, excluded) per gait."""
+        t, p, st, sp = predict_sigma(self.model, gaits)
+        k = self.risk.kappa
+        return t, p + k * sp, k * st, self.excluded(gaits, p, st, sp)
+
+
+def for_search(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(thrust, power, thrust penalty) of gaits as the search compares them: excluded gaits get a NaN thrust."""
+    if isinstance(model, Guarded):
+        t, p, pen, out = model.assess(gaits)
+        return np.where(out, np.nan, t), p, pen
+    t, p = model.predict(gaits)
+    t = np.asarray(t, float)
+    return t, np.asarray(p, float), np.zeros_like(t)
+
+
+def pessimistic(thrust: np.ndarray, penalty: np.ndarray, target: np.ndarray | float) -> np.ndarray:
+    """The thrust moved `penalty` away from the target: |target - result| = |target - thrust| + penalty."""
+    away = np.where(np.asarray(target) >= thrust, -1.0, 1.0)
+    return thrust + away * penalty
