@@ -102,6 +102,16 @@ class TorchForward:
         #: the family's row says its cost grows with the batch: the search de-duplicates large batches first
         #: (analysis.inverse.gps) and 'auto' Hooke-Jeeves takes the sequential form (analysis.inverse.search)
         self.dedupe_batches = bool(loaded.spec.batch_cost)  # type: ignore[attr-defined]
+        #: the card's validity domain (trained directions, ranges, distance to data), None for an old card
+        self.validity = getattr(loaded, "validity", None)
+        if hasattr(loaded, "predict_sigma"):  # models with calibrated intervals (analysis.models: every family)
+            self.predict_sigma = self._predict_sigma
+
+    def _predict_sigma(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Thrust, power and their calibrated sigmas (mean +- 1.645 sigma: the 90 % interval), one model call."""
+        mean, sigma = self.loaded.predict_sigma(np.atleast_2d(gaits))  # type: ignore[attr-defined]
+        return (mean[:, 0].astype(float), mean[:, 1].astype(float), sigma[:, 0].astype(float),
+                sigma[:, 1].astype(float))
 
     def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Thrust (N) and power (W) of each gait (N, 5)."""
