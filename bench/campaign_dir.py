@@ -8,15 +8,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
 
 from bench import __version__
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import journal as jn
 from bench.device import DeviceError, DeviceLost
-from bench.runner import UI, Context, DeviceFaulted, Runner
-from bench.transport import Link, check_url
+from bench.runner import UI, Context, Runner
+from bench.session import DeviceFaulted
+from bench.transport import DeviceUrl, Link, check_url
 from bench.transport.base import TransportError
 from domain.recording.reader import RecordingError, read_recording
 from domain.recording.writer import final_name, sha256_of
@@ -47,14 +47,15 @@ def load_calibration(c: cp.Campaign, now: dt.datetime, ui: UI) -> cal.Calibratio
     return calibration
 
 
-def check_material(c: cp.Campaign, device: str) -> None:
-    parts = urlsplit(device)
-    if parts.scheme == "sim":
-        material = (parts.netloc + parts.path).strip("/")
+def check_material(c: cp.Campaign, device: DeviceUrl) -> None:
+    if device.scheme == "sim":
+        from bench.transport.sim import sim_material
+
+        material = sim_material(device)
         if material != c.material:
             raise SetupError(f"campaign material is {c.material} but the device {device} simulates {material}; "
                              "fix campaign.material or the device URL")
-    elif parts.scheme == "replay":
+    elif device.scheme == "replay":
         from bench.transport.replay import recorded_material
 
         recorded = recorded_material(device)
@@ -73,15 +74,16 @@ def checklist(c: cp.Campaign, yes: bool, confirm: Callable[[str], bool]) -> None
 
 
 def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui: UI,
-          open_link: Callable[[str], Link], confirm: Callable[[str], bool], now: dt.datetime,
+          open_link: Callable[[DeviceUrl], Link], confirm: Callable[[str], bool], now: dt.datetime,
           observers: list[Any] | None = None) -> Outcome:
     """`finbench run`: a new campaign in OUT_DIR."""
     c = cp.load(campaign_path, device)
     if (out_dir / jn.JOURNAL_NAME).exists():
         raise SetupError(f"{out_dir} already holds a campaign; `finbench resume {out_dir}` continues it, or "
                          "choose a new --out directory")
-    check_material(c, c.device)
-    check_url(c.device)  # a recording or a port that is not there: refused before OUT_DIR is made
+    url = DeviceUrl.parse(c.device)  # the one parse of the device URL; the value is handed along from here
+    check_material(c, url)
+    check_url(url)  # a recording or a port that is not there: refused before OUT_DIR is made
     calibration = load_calibration(c, now, ui)
     checklist(c, yes, confirm)
     steps = cp.plan(c)
@@ -94,11 +96,11 @@ def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui:
                             reason="outside the attainable region (policy skip)" if s.action == "skip" else "")
                for s in steps]
     journal = jn.Journal.create(out_dir, header, entries)
-    return _run(c, steps, out_dir, journal, calibration, ui, open_link, observers or [], clear_fault=False)
+    return _run(c, url, steps, out_dir, journal, calibration, ui, open_link, observers or [], clear_fault=False)
 
 
 def resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: bool, ui: UI,
-           open_link: Callable[[str], Link], confirm: Callable[[str], bool], now: dt.datetime,
+           open_link: Callable[[DeviceUrl], Link], confirm: Callable[[str], bool], now: dt.datetime,
            clear_fault: bool = False, observers: list[Any] | None = None) -> Outcome:
     """`finbench resume`: exactly the gaits not done, after checking campaign, device and material."""
     state = jn.read(out_dir)
@@ -108,13 +110,14 @@ def resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: b
     if c.source_sha256 != h["campaign_sha256"]:
         raise SetupError(f"{campaign_path or copy} differs from the campaign file this campaign started with "
                          f"(sha256 {h['campaign_sha256'][:12]}); resume with the original file")
-    if device is not None and device != h["device"]:
+    url = DeviceUrl.parse(h["device"])
+    if device is not None and DeviceUrl.parse(device) != url:  # scheme, target and options, in any order
         raise SetupError(f"device {device} differs from the journal's {h['device']}; resume with --device "
                          f"{h['device']} (or start a new campaign)")
     c = cp.parse(c.source_text, str(copy), h["device"])
     if c.material != h["material"]:
         raise SetupError(f"campaign material {c.material} differs from the journal's {h['material']}")
-    check_material(c, c.device)
+    check_material(c, url)
     steps = cp.plan(c)
     if [s.gait_id for s in steps] != [e.gait_id for e in sorted(state.gaits.values(), key=lambda e: e.index)]:
         raise SetupError(f"{out_dir}: the planned gaits no longer match the journal; was the software changed?")
@@ -125,7 +128,7 @@ def resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: b
     remaining = {e.gait_id for e in state.remaining()}
     journal.session("resume", remaining=len(remaining), time=now.isoformat())
     todo = [s for s in steps if s.gait_id in remaining]
-    return _run(c, todo, out_dir, journal, calibration, ui, open_link, observers or [], clear_fault, state)
+    return _run(c, url, todo, out_dir, journal, calibration, ui, open_link, observers or [], clear_fault, state)
 
 
 def _verify_and_adopt(out_dir: Path, state: jn.JournalState, journal: jn.Journal, ui: UI) -> None:
@@ -152,23 +155,21 @@ def _verify_and_adopt(out_dir: Path, state: jn.JournalState, journal: jn.Journal
         partial.unlink()  # an interrupted attempt; its gait is not done and is re-run
 
 
-def _run(c: cp.Campaign, steps: list[cp.GaitStep], out_dir: Path, journal: jn.Journal,
-         calibration: cal.Calibration, ui: UI, open_link: Callable[[str], Link], observers: list[Any],
+def _run(c: cp.Campaign, url: DeviceUrl, steps: list[cp.GaitStep], out_dir: Path, journal: jn.Journal,
+         calibration: cal.Calibration, ui: UI, open_link: Callable[[DeviceUrl], Link], observers: list[Any],
          clear_fault: bool, state: jn.JournalState | None = None) -> Outcome:
     state = state or jn.read(out_dir)
-    ctx = Context(c, out_dir, c.device, calibration, open_link, ui, observers)
+    ctx = Context(c, out_dir, url, calibration, open_link, ui, observers, clear_fault=clear_fault)
     runner = Runner(ctx, journal, state)
     done = len(state.gaits) - len(steps)
     ui.start(len(state.gaits), done)
     try:
         try:
-            runner.connect()
+            runner.connect()  # with clear_fault: a latched device is cleared (bench.session)
         except DeviceLost:
             runner.reconnect()
-        if clear_fault:
-            runner.clear_fault()
         info = runner.device.info if runner.device else None
-        journal.session("start", device=c.device, device_id=info.device_id if info else "",
+        journal.session("start", device=url.text, device_id=info.device_id if info else "",
                         firmware_build_id=info.firmware_build_id if info else "", todo=len(steps))
         result = runner.run(steps)
     except DeviceFaulted as exc:

@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from bench.transport import Link, open_link
+from bench.transport import DeviceUrl, Link, open_link
 from protocol.framing import Frame, FrameDecoder, FrameEncoder
 from protocol.messages import (
     PROTOCOL_MAJOR,
@@ -83,11 +83,6 @@ def _name(enum_cls: Any, value: int) -> str:
         return str(value)
 
 
-def is_sim_url(url: str) -> bool:
-    """Whether a device URL names the simulated bench (lockstep: no wall-clock heartbeats)."""
-    return url.startswith("sim://")
-
-
 class Device:
     """A fin controller (or fin-sim, or later a replay) behind a link."""
 
@@ -110,21 +105,16 @@ class Device:
 
     @classmethod
     def attach(cls, link: Link, keepalive_s: float | None = KEEPALIVE_S, **kwargs: Any) -> Device:
-        """A client on an open link; the wall-clock keep-alive only where the link is not lockstep.
-
-        A link says so with a `lockstep` attribute (fin-bus CAN nodes); otherwise a sim:// URL is lockstep.
-        """
-        url = getattr(link, "url", "")
-        lockstep = getattr(link, "lockstep", None)
-        lockstep = is_sim_url(url) if lockstep is None else bool(lockstep)
-        return cls(link, heartbeat_s=None if lockstep else keepalive_s, **kwargs)
+        """A client on an open link; the wall-clock keep-alive only where the link is not lockstep (Link.lockstep:
+        fin-sim, fin-bus nodes)."""
+        return cls(link, heartbeat_s=None if link.lockstep else keepalive_s, **kwargs)
 
     @classmethod
-    def open(cls, url: str, connect: bool = True, **kwargs: Any) -> Device:
+    def open(cls, url: str | DeviceUrl, connect: bool = True, **kwargs: Any) -> Device:
         """Opens the link a URL names (bench.transport) and, by default, says HELLO."""
-        if is_sim_url(url):
-            kwargs.setdefault("heartbeat_s", None)
-        dev = cls(open_link(url), **kwargs)
+        link = open_link(url)
+        kwargs.setdefault("heartbeat_s", None if link.lockstep else KEEPALIVE_S)
+        dev = cls(link, **kwargs)
         if connect:
             try:
                 dev.connect()

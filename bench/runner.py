@@ -1,4 +1,8 @@
-"""Campaign runner: per gait rest, tare, SET_GAIT, START, record, STOP; retries, reconnects, faults, interrupts."""
+"""Campaign runner: per gait rest, tare, SET_GAIT, START, record, STOP; retries, reconnects, faults, interrupts.
+
+The device is driven through bench.session (connect, commands, the fault watch: DeviceFaulted); the runner adds the
+campaign's side: sample accounting, recording, the journal, reconnects with backoff and the operator's Ctrl-C.
+"""
 
 from __future__ import annotations
 
@@ -12,33 +16,19 @@ from typing import Any, Protocol
 from bench import journal as jn
 from bench.calibration import Calibration
 from bench.campaign import Campaign, GaitStep, tare_due
-from bench.device import Device, DeviceError, DeviceLost, Received
-from bench.transport import Link, TransportError
-from domain.channels import ALL_CHANNELS
-from domain.recording.writer import Finished, GaitRecorder, fault_names, session_metadata
-from protocol.messages import (
-    ClearFault,
-    Configure,
-    Event,
-    EventKind,
-    GetStatus,
-    Samples,
-    Start,
-    State,
-    Status,
-    Stop,
-    Tare,
-    TareResult,
-)
+from bench.device import Device, DeviceLost, Received
+from bench.session import LATCHED_STATES, DeviceFaulted, Session
+from bench.transport import DeviceUrl, Link, TransportError
+from domain.recording.writer import Finished, GaitRecorder, session_metadata
+from protocol.messages import Event, EventKind, Samples, State, TareResult
 
-FAULT_EVENTS = {EventKind.FAULT, EventKind.ESTOP, EventKind.WATCHDOG_TRIP}
 REPLY_TIMEOUT_S = 5.0  #: wall seconds for an ACK / INFO / STATUS before the link counts as lost
 STALL_S = 5.0  #: wall seconds without any sample before the link counts as lost
 BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0, 8.0)  #: reconnect waits; after the last one the campaign halts
+#: the fix named when the device is latched in FAULT / ESTOP at connect
+RESUME_FIX = "clear the cause, then `finbench resume DIR --clear-fault`"
 
-
-class DeviceFaulted(RuntimeError):
-    """The device reported FAULT or ESTOP: the campaign stops (resumable) until a person clears the cause."""
+__all__ = ["Attempt", "Context", "DeviceFaulted", "OperatorStop", "Runner", "SampleLoss", "UI"]
 
 
 class OperatorStop(RuntimeError):
@@ -66,12 +56,13 @@ class Context:
 
     campaign: Campaign
     out_dir: Path
-    device_url: str
+    device_url: DeviceUrl
     calibration: Calibration
-    open_link: Callable[[str], Link]
+    open_link: Callable[[DeviceUrl], Link]
     ui: UI
     observers: list[Callable[[GaitStep, Received], None]] = field(default_factory=list)
     sleep: Callable[[float], None] = time.sleep
+    clear_fault: bool = False  #: CLEAR_FAULT a latched device at the first connect (`resume --clear-fault`)
 
 
 @dataclass
@@ -107,7 +98,8 @@ class Runner:
 
     def __init__(self, ctx: Context, journal: jn.Journal, state: jn.JournalState) -> None:
         self.ctx, self.journal, self.state = ctx, journal, state
-        self.device: Device | None = None
+        self.session: Session | None = None
+        self._clear_fault = ctx.clear_fault
         self.step: GaitStep | None = None
         self.attempt = Attempt()
         self.recorder: GaitRecorder | None = None
@@ -117,32 +109,28 @@ class Runner:
 
     # ------------------------------------------------------------------ connection
 
-    def connect(self) -> None:
-        """Open the link, HELLO/INFO (version check), clear nothing silently, CONFIGURE."""
-        c = self.ctx.campaign
-        link = self.ctx.open_link(self.ctx.device_url)
-        device = Device.attach(link, keepalive_s=min(0.1, c.watchdog_ms / 4000), reply_timeout_s=REPLY_TIMEOUT_S)
-        self.device = device
-        try:
-            info = device.connect()
-            status = device.status()
-            if status.state in (State.FAULT, State.ESTOP):
-                raise DeviceFaulted(f"device {info.device_id} is in {State(status.state).name} "
-                                    f"({fault_names(status.fault_flags) or 'no flags'}); clear the cause, then "
-                                    "`finbench resume DIR --clear-fault`")
-            if status.state != State.IDLE:
-                device.request(Stop())
-            device.request(Configure(sample_rate_hz=c.sample_rate_hz, channels=ALL_CHANNELS,
-                                     block_samples=c.block_samples, watchdog_ms=c.watchdog_ms))
-            self._dropped_at_start = status.samples_dropped
-        except BaseException:
-            device.close()
-            self.device = None
-            raise
+    @property
+    def device(self) -> Device | None:
+        """The connected device (None while disconnected)."""
+        return None if self.session is None else self.session.device
 
-    def clear_fault(self) -> None:
-        assert self.device is not None
-        self.device.request(ClearFault())
+    def connect(self) -> None:
+        """Open the session (bench.session: HELLO/INFO, a latched device refused or, once, cleared, STOP, CONFIGURE
+        at the campaign's rates)."""
+        c = self.ctx.campaign
+        self.session = Session.open(
+            self.ctx.device_url, handler=self._on_message, open_link=self.ctx.open_link,
+            keepalive_s=min(0.1, c.watchdog_ms / 4000), reply_timeout_s=REPLY_TIMEOUT_S,
+            sample_rate_hz=c.sample_rate_hz, block_samples=c.block_samples, watchdog_ms=c.watchdog_ms,
+            clear_fault=self._clear_fault, fix=RESUME_FIX)
+        status = self.session.status_at_connect
+        assert status is not None
+        if status.state in LATCHED_STATES:
+            info = self.session.info
+            self.ctx.ui.warn(f"device {info.device_id if info else ''} was in {State(status.state).name}: "
+                             "cleared (--clear-fault)")
+        self._clear_fault = False
+        self._dropped_at_start = status.samples_dropped
 
     def reconnect(self) -> None:
         """Reopen the link with backoff; raise DeviceLost after the last try."""
@@ -160,22 +148,20 @@ class Runner:
                          "and the port, then `finbench resume DIR`")
 
     def disconnect(self) -> None:
-        if self.device is not None:
-            self.device.close()
-            self.device = None
+        if self.session is not None:
+            self.session.close()
+            self.session = None
 
     def stop_actuators(self) -> None:
         """Best effort STOP (the device ramps out); errors are swallowed: the link may already be gone."""
-        if self.device is None:
-            return
-        try:
-            self.device.request(Stop())
-        except DeviceError:
-            pass
+        if self.session is not None:
+            self.session.stop_quietly()
 
     # ------------------------------------------------------------------ messages
 
     def _on_message(self, r: Received) -> None:
+        """The session's handler: every frame taken is recorded and counted, then observed (the session's fault
+        watch runs after it, so a fault frame is in the attempt's file)."""
         m, a = r.message, self.attempt
         if self.recorder is not None:
             self.recorder.frame(m, r.time_ns)
@@ -195,11 +181,6 @@ class Runner:
             elif m.kind in (EventKind.GAIT_DONE, EventKind.STOPPED):
                 a.done = True
                 a.gait_end = m.sample_index if a.gait_end is None else a.gait_end
-            elif m.kind in FAULT_EVENTS:
-                raise DeviceFaulted(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
-        elif isinstance(m, Status):
-            if m.state in (State.FAULT, State.ESTOP):
-                raise DeviceFaulted(f"device entered {State(m.state).name} ({fault_names(m.fault_flags)})")
         elif isinstance(m, TareResult):
             a.tare = m
         if self.step is not None:
@@ -207,11 +188,9 @@ class Runner:
                 observer(self.step, r)
 
     def _pump(self) -> None:
-        """Consumes the next frame (one HEARTBEAT per SAMPLES block, by bench.device), then stall and Ctrl-C checks."""
-        assert self.device is not None
-        r = self.device.next_received(timeout=0.1)
-        if r is not None:
-            self._on_message(r)
+        """Takes the next frame (one HEARTBEAT per SAMPLES block, by bench.device), then stall and Ctrl-C checks."""
+        assert self.session is not None
+        self.session.next(timeout=0.1)
         if time.monotonic() - self.attempt.last_sample_wall > STALL_S:
             raise DeviceLost(f"no samples for {STALL_S:g} s")
         answer = self.ctx.ui.interrupted()
@@ -234,26 +213,6 @@ class Runner:
         start = self.attempt.device_us
         self._wait(lambda: self.attempt.device_us - start >= seconds * 1e6, seconds + 60, "rest")
 
-    def _command(self, msg: Any) -> None:
-        """Sends a command and waits for its ACK; frames read meanwhile stay queued, in order, for _pump."""
-        assert self.device is not None
-        self.device.request(msg)
-
-    def _status(self) -> Status:
-        """GET_STATUS: every frame up to the first STATUS read after asking goes through _on_message."""
-        assert self.device is not None
-        for r in self.device.drain():  # frames read before asking
-            self._on_message(r)
-        self.device.send(GetStatus())
-        deadline = time.monotonic() + self.device.reply_timeout_s
-        while time.monotonic() < deadline:
-            r = self.device.next_received(timeout=0.1)
-            if r is not None:
-                self._on_message(r)
-                if isinstance(r.message, Status):
-                    return r.message
-        raise DeviceLost("no STATUS answer to GET_STATUS")
-
     # ------------------------------------------------------------------ one gait
 
     def metadata(self, step: GaitStep) -> dict[str, Any]:
@@ -261,7 +220,7 @@ class Runner:
         return {
             "campaign_id": c.campaign_id, "material": c.material, "fin_id": c.fin_id, "operator": c.operator,
             "gait": step.to_dict(), "gait_id": step.gait_id,
-            **session_metadata(info, self.ctx.device_url, self.ctx.calibration.to_dict()),
+            **session_metadata(info, self.ctx.device_url.text, self.ctx.calibration.to_dict()),
             "sample_rate_hz": str(c.sample_rate_hz), "campaign": c.to_dict(),
         }
 
@@ -272,24 +231,25 @@ class Runner:
         rec = GaitRecorder(self.ctx.out_dir, step.gait_id, self.metadata(step),
                            {"campaign.toml": ("application/toml", c.source_text.encode())}, time.time_ns())
         self.recorder = rec
-        assert self.device is not None
-        self.device.tap = rec.raw
+        session = self.session
+        assert session is not None
+        session.device.tap = rec.raw
         can_frames = self._capture_can()
         errors_at_start = self._link_errors_since({})
         try:
             rec.gait(step.to_dict(), c.cycles, time.time_ns())
             self._wait_device(c.rest_s)
             if tare_due(c, self.ran):
-                self._command(Tare(samples=c.tare_samples))
+                session.tare(c.tare_samples)
                 self._wait(lambda: self.attempt.tare is not None, c.tare_samples / c.sample_rate_hz + 30, "TARE")
             g = step.gait
-            self._command(g.set_gait(c.cycles))
+            session.set_gait(g, c.cycles)
             self.attempt.done = False
-            self._command(Start())
+            session.start()
             self._wait(lambda: self.attempt.done, (c.cycles + 3) / g.frequency_hz + 30, "GAIT_DONE")
             self._wait_device(c.settle_s)
-            self._command(Stop())
-            status = self._status()  # also takes what STOP's wait left queued: this gait's frames stay in its file
+            session.stop()
+            status = session.status(in_order=True)  # takes what STOP's wait left queued: in this gait's file
             a = self.attempt
             lost = a.expected() - a.received
             a.dropped_device = status.samples_dropped - self._dropped_at_start
@@ -321,7 +281,7 @@ class Runner:
 
     def _capture_can(self) -> queue.SimpleQueue | None:
         """Over can://, collect the bus's raw frames (python-can's Notifier thread puts, the runner drains)."""
-        mux = getattr(self.device.link if self.device else None, "mux", None)
+        mux = self.device.link.mux if self.device else None
         if mux is None:
             return None
         frames: queue.SimpleQueue = queue.SimpleQueue()
@@ -335,7 +295,7 @@ class Runner:
             rec.can_frame(frame, int(frame.timestamp * 1e9))
 
     def _stop_can_capture(self, frames: queue.SimpleQueue | None) -> None:
-        mux = getattr(self.device.link if self.device else None, "mux", None)
+        mux = self.device.link.mux if self.device else None
         if mux is not None and frames is not None and frames.put in mux.captures:
             mux.captures.remove(frames.put)
 

@@ -1,11 +1,12 @@
 """The closed loop's plant on a device (hardware in the loop): each cycle's gait by SET_GAIT on the running fin.
 
-`DevicePlant.run_cycle(gait)` sends the gait (the first call: TARE, SET_GAIT, START; later calls: SET_GAIT while
-RUNNING, which the firmware applies at the next cycle boundary and reports with EVENT GAIT_STARTED naming that
-cycle), then consumes frames until that cycle has ended and returns its measured means: thrust from load_x and
-power P = V (I_stroke + I_pitch) (paper Eq. 2), in units through the calibration (analysis.units.channel_constants;
-bench.calibration.nominal() by default) with the load-cell zeros from the TARE taken before the start. Against
-the simulated bench the cycle's SIM_TRUTH is kept beside the measurement (`DeviceCycle.truth_*`).
+`DevicePlant.run_cycle(gait)` sends the gait through the device session (bench.session: the first call TARE,
+SET_GAIT, START; later calls SET_GAIT while RUNNING, which the firmware applies at the next cycle boundary and reports
+with EVENT GAIT_STARTED naming that cycle), then takes frames until that cycle has ended and returns its measured
+means: thrust from load_x and power P = V (I_stroke + I_pitch) (paper Eq. 2), in units through the calibration
+(domain.calibration.channel_constants; bench.calibration.nominal() by default) with the load-cell zeros from the TARE
+taken before the start. Against the simulated bench the cycle's SIM_TRUTH is kept beside the measurement
+(`DeviceCycle.truth_*`). A device fault raises bench.session.DeviceFaulted, as in a campaign.
 
 Timing: the next gait is known only after this cycle's measurement, and by then the device has begun the next
 cycle with the gait it holds (in lockstep fin-sim runs a window of blocks ahead of the host). So a SET_GAIT lands
@@ -23,33 +24,12 @@ from typing import Any
 import numpy as np
 
 from bench.calibration import Calibration, nominal
-from bench.device import Device, DeviceError, DeviceLost, NackError, Received
-from bench.transport import TransportError
+from bench.device import Device, DeviceError, DeviceLost, Received
+from bench.session import Session
+from bench.transport import DeviceUrl, TransportError
 from domain.calibration import channel_constants
-from domain.channels import ALL_CHANNELS
 from domain.gait import Gait
-from protocol.messages import (
-    LIMITS,
-    Ack,
-    Configure,
-    Event,
-    EventKind,
-    Nack,
-    Samples,
-    SetGait,
-    SimTruth,
-    Start,
-    State,
-    Status,
-    Stop,
-    Tare,
-    TareResult,
-)
-
-FAULT_KINDS = (EventKind.FAULT, EventKind.WATCHDOG_TRIP, EventKind.ESTOP)
-#: SET_GAIT.cycles for a gait that runs until the next SET_GAIT or STOP: 0 where the protocol allows it, else its
-#: maximum (every SET_GAIT restarts the count, so the loop never reaches it)
-RUN_ON_CYCLES = 0 if LIMITS[("SET_GAIT", "cycles")][0] == 0 else int(LIMITS[("SET_GAIT", "cycles")][1] or 1000)
+from protocol.messages import Event, EventKind, Samples, SimTruth, TareResult
 
 
 @dataclass(frozen=True)
@@ -90,25 +70,20 @@ class _Scale:
         return self.units(raw, "load_x"), v * (self.units(raw, "stroke_current") + self.units(raw, "pitch_current"))
 
 
-def set_gait_message(gait: np.ndarray, cycles: int = RUN_ON_CYCLES) -> SetGait:
-    """SET_GAIT for a gait row (f, stroke, pitch, offset, direction 0/1)."""
-    return Gait.from_row(gait).set_gait(cycles)
-
-
 class DevicePlant:
-    """The loop's Plant over a bench.device.Device: one selector gait per measured device cycle."""
+    """The loop's Plant over a device session (bench.session.Session): one selector gait per measured device cycle."""
 
-    def __init__(self, device: Device, calibration: Calibration | dict[str, Any] | None = None,
+    def __init__(self, session: Session, calibration: Calibration | dict[str, Any] | None = None,
                  tare_samples: int = 500, frame_timeout_s: float = 10.0,
                  on_frame: Callable[[Received], None] | None = None) -> None:
         cal = nominal() if calibration is None else calibration
         self.calibration = cal.to_dict() if isinstance(cal, Calibration) else cal
-        self.device = device
+        self.session = session
+        session.handler = self._on
         self.tare_samples = tare_samples
         self.frame_timeout_s = frame_timeout_s
         self.on_frame = on_frame
         self.cycles: list[DeviceCycle] = []
-        self.nacks = 0
         self.started = False
         self._scale: _Scale | None = None
         self._truth: dict[int, SimTruth] = {}
@@ -117,39 +92,39 @@ class DevicePlant:
         self._newest_cycle = 0
         self._device_us = 0
         self._started_cycle: int | None = None
-        self._reply: Ack | Nack | None = None
         self._tare: TareResult | None = None
 
     @classmethod
-    def open(cls, url: str, **kwargs: Any) -> DevicePlant:
-        """Opens the device a URL names (sim://MATERIAL, a serial port, replay://...), says HELLO and CONFIGUREs
-        it with the rates its INFO gives (the session start of `finbench run`, so a recording of it replays)."""
-        plant = cls(Device.open(url), **kwargs)
-        try:
-            plant.configure()
-        except BaseException:
-            plant.device.close()
-            raise
+    def open(cls, url: str | DeviceUrl, **kwargs: Any) -> DevicePlant:
+        """Opens the device a URL names (sim://MATERIAL, a serial port, replay://...) and connects the session
+        (bench.session: HELLO/INFO, a latched device refused, CONFIGURE every channel at the rates its INFO gives)."""
+        # the closed loop's pacing: frames that arrive before a command's ACK are taken as they come (take_replies)
+        session = Session.attach(url, take_replies=True, reply_timeout_s=kwargs.get("frame_timeout_s", 10.0))
+        plant = cls(session, **kwargs)  # its frame handler sees the session from HELLO on
+        session.connected()
         return plant
 
-    def configure(self) -> None:
-        """CONFIGURE every channel at the INFO's sample rate, block size and watchdog (the firmware's defaults)."""
-        info = self.device.info
-        if info is None:
-            raise DeviceError("no INFO from the device (HELLO unanswered): cannot configure it")
-        self._command(Configure(sample_rate_hz=info.sample_rate_hz, channels=ALL_CHANNELS,
-                                block_samples=info.block_samples, watchdog_ms=info.watchdog_ms))
+    @property
+    def device(self) -> Device:
+        """The session's device (its INFO, its raw tap)."""
+        return self.session.device
+
+    @property
+    def nacks(self) -> int:
+        """Commands the device refused."""
+        return self.session.nacks
 
     # ------------------------------------------------------------------ frames
 
     def _next(self) -> Received:
-        r = self.device.next_received(timeout=self.frame_timeout_s)
+        """The next frame, taken through _on and the session's fault watch (DeviceFaulted)."""
+        r = self.session.next(timeout=self.frame_timeout_s)
         if r is None:
             raise DeviceLost(f"no frame from the device within {self.frame_timeout_s:g} s")
-        self._on(r)
         return r
 
     def _on(self, r: Received) -> None:
+        """The session's handler: the frame hook (recorder), then the cycle's samples, SIM_TRUTH, GAIT_STARTED."""
         m = r.message
         if self.on_frame is not None:
             self.on_frame(r)
@@ -163,42 +138,22 @@ class DevicePlant:
         elif isinstance(m, SimTruth):
             self._truth[m.cycle] = m
             self.truth_seen = True
-        elif isinstance(m, Event):
-            if m.kind in FAULT_KINDS:
-                raise DeviceError(f"device reported {EventKind(m.kind).name} at cycle {m.cycle}")
-            if m.kind == EventKind.GAIT_STARTED:
-                self._started_cycle = int(m.cycle)
-        elif isinstance(m, Status) and m.state in (State.FAULT, State.ESTOP):
-            raise DeviceError(f"device entered {State(m.state).name} (fault flags {m.fault_flags:#x})")
-        elif isinstance(m, Ack | Nack):
-            self._reply = m
+        elif isinstance(m, Event) and m.kind == EventKind.GAIT_STARTED:
+            self._started_cycle = int(m.cycle)
         elif isinstance(m, TareResult):
             self._tare = m
-
-    def _command(self, message: Any) -> None:
-        """Sends a command and consumes frames (in order, through _on) up to its ACK; NackError on NACK."""
-        self._reply = None
-        seq = self.device.send(message)
-        while True:
-            self._next()
-            r = self._reply
-            if r is not None and r.command == message.TYPE and r.command_seq == seq:
-                if isinstance(r, Nack):
-                    self.nacks += 1
-                    raise NackError(message.NAME, r)
-                return
 
     # ------------------------------------------------------------------ cycles
 
     def _start(self, gait: np.ndarray) -> None:
         if self.tare_samples:
-            self._command(Tare(samples=self.tare_samples))
+            self.session.tare(self.tare_samples)
             while self._tare is None:
                 self._next()
         self._scale = _Scale(self.calibration, self._tare)
-        self._command(set_gait_message(gait))
+        self.session.set_gait(Gait.from_row(gait))
         self._started_cycle = None
-        self._command(Start())
+        self.session.start()
         self.started = True
 
     def run_cycle(self, gait: np.ndarray) -> tuple[float, float]:
@@ -208,7 +163,7 @@ class DevicePlant:
             target = 1  # the ramp-in is cycle 0; the gait's first steady cycle is 1
         else:
             self._started_cycle = None
-            self._command(set_gait_message(gait))
+            self.session.set_gait(Gait.from_row(gait))
             while self._started_cycle is None:
                 self._next()
             target = self._started_cycle
@@ -239,15 +194,11 @@ class DevicePlant:
         try:
             if self.started:
                 self.started = False
-                self._command(Stop())
-                for _ in range(10_000):
-                    m = self._next().message
-                    if isinstance(m, Event) and m.kind in (EventKind.STOPPED, EventKind.GAIT_DONE):
-                        break
-        except (DeviceError, TransportError):  # closing after a failure: the link may be gone already
+                self.session.stop_and_wait(self.frame_timeout_s)
+        except (DeviceError, TransportError):  # closing after a failure (DeviceFaulted too): the link may be gone
             pass
         finally:
-            self.device.close()
+            self.session.close()
 
     def __enter__(self) -> DevicePlant:
         return self

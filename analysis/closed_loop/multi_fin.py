@@ -16,6 +16,7 @@ from analysis.closed_loop.controller import DEFAULT_GAINS, ControllerGains, Miss
 from analysis.closed_loop.vehicle import DEFAULT_VEHICLE, VehicleParams, VehicleState, step
 from analysis.inverse.losses import Weights
 from analysis.inverse.search import Selector
+from domain.gait import Gait
 from protocol import messages as m
 
 
@@ -46,8 +47,7 @@ class FinCycle:
 
 def fly_one_cycle(device: object, gait: np.ndarray, timeout: float = 30.0) -> tuple[float, float]:
     """SET_GAIT (1 cycle) + START on one node; the SIM_TRUTH of its steady cycle as (thrust_n, power_w)."""
-    freq, stroke, pitch, spo, direction = (float(v) for v in gait)
-    device.request(m.SetGait(freq, stroke, pitch, spo, 1, int(direction)))  # type: ignore[attr-defined]
+    device.request(Gait.from_row(gait).set_gait(1))  # type: ignore[attr-defined]
     device.request(m.Start())  # type: ignore[attr-defined]
     truth = None
     for frame in device.frames(timeout=timeout):  # type: ignore[attr-defined]

@@ -5,19 +5,21 @@ URLs (DESIGN rule 4):
   sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pty          (sim.py)
   replay://RECORDING                                                 a recording as the device (replay.py)
   can://INTERFACE/CHANNEL?node=N                                     the controller over CAN    (can.py)
-Each scheme module defines `open_url(url) -> Link` and may define `check_url(url)` (what can be checked before a
-run creates anything: the URL's form, a recording's or a port's existence); it is imported only when its scheme is
-used.
+A URL's text is parsed once, into a bench.transport.url.DeviceUrl (scheme, target, options, text), which callers
+hand along; `check_url` and `open_link` take either. Each scheme module defines `open_url(url: DeviceUrl) -> Link`
+and may define `check_url(url: DeviceUrl)` (what can be checked before a run creates anything: the URL's form, a
+recording's or a port's existence); it is imported only when its scheme is used. What a link can do (lockstep
+pacing, a child process, a shared CAN bus) is declared on bench.transport.base.Link, with defaults.
 """
 
 from __future__ import annotations
 
 import importlib
-from urllib.parse import urlsplit
 
 from bench.transport.base import Link, TransportError
 from bench.transport.serial_port import SerialLink
 from bench.transport.sim import SimLink, SimProcess, fin_sim_path, parse_sim_url, sim_materials, wait_closed
+from bench.transport.url import DeviceUrl
 
 #: URL scheme -> module with open_url(url); "" is a plain serial device path
 SCHEME_MODULES = {
@@ -35,25 +37,27 @@ SCHEME_MODULES = {
 SCHEMES = ("serial path", "sim://", "replay://", "can://")
 
 __all__ = [
-    "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "fin_sim_path", "open_link",
-    "parse_sim_url", "sim_materials", "wait_closed",
+    "DeviceUrl", "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "fin_sim_path",
+    "open_link", "parse_sim_url", "sim_materials", "wait_closed",
 ]
 
 
-def check_url(url: str) -> None:
+def check_url(url: str | DeviceUrl) -> None:
     """Checks a device URL without opening it (a one-line TransportError naming the problem and the fix)."""
+    url = DeviceUrl.parse(url)
     check = getattr(_scheme_module(url), "check_url", None)
     if check is not None:
         check(url)
 
 
-def open_link(url: str) -> Link:
+def open_link(url: str | DeviceUrl) -> Link:
     """Opens the byte link a device URL names; a one-line TransportError for an unknown or unavailable scheme."""
+    url = DeviceUrl.parse(url)
     return _scheme_module(url).open_url(url)
 
 
-def _scheme_module(url: str):  # type: ignore[no-untyped-def]
-    scheme = urlsplit(url).scheme if "://" in url else ""
+def _scheme_module(url: DeviceUrl):  # type: ignore[no-untyped-def]
+    scheme = url.scheme
     module_name = SCHEME_MODULES.get(scheme)
     if module_name is None:
         raise TransportError(f"unknown device URL scheme '{scheme}://' in {url} (valid: {', '.join(SCHEMES)})")

@@ -10,29 +10,29 @@ from __future__ import annotations
 
 import os
 import time
-from urllib.parse import parse_qsl, urlsplit
 
 from cobs import cobs
 
-from bench.transport.base import TransportError
+from bench.transport.base import Link, TransportError
 from bench.transport.can_bus import INTERFACES, CanBusMux, acquire, release
+from bench.transport.url import DeviceUrl
 from protocol import can_defs
 from protocol.can import MIN_FRAME, CanMappingError
 
 OPTIONS = ("node", "fd", "bitrate")
 
 
-def parse_can_url(url: str) -> tuple[str, str, int, bool, int | None]:
+def parse_can_url(url: str | DeviceUrl) -> tuple[str, str, int, bool, int | None]:
     """can://INTERFACE/CHANNEL?node=N&fd=0|1&bitrate=B -> (interface, channel, node, fd, bitrate)."""
-    parts = urlsplit(url)
-    interface, channel = parts.netloc, parts.path[1:] if parts.path.startswith("/") else parts.path
+    url = DeviceUrl.parse(url)
+    interface, _, channel = url.target.partition("/")
     if interface not in INTERFACES:
         raise TransportError(f"unknown CAN interface '{interface}' in {url} (valid: {', '.join(INTERFACES)})")
     if interface == "slcan" and channel and not channel.startswith("/") and os.path.exists("/" + channel):
         channel = "/" + channel
     if not channel:
         raise TransportError(f"no CAN channel in {url} (e.g. can://slcan//dev/ttyACM0?node=1)")
-    opts = dict(parse_qsl(parts.query))
+    opts = dict(url.options)
     unknown = set(opts) - set(OPTIONS)
     if unknown:
         raise TransportError(f"unknown option '{sorted(unknown)[0]}' in {url} (valid: {', '.join(OPTIONS)})")
@@ -46,21 +46,30 @@ def parse_can_url(url: str) -> tuple[str, str, int, bool, int | None]:
     return interface, channel, node, opts.get("fd", "0") in ("1", "true", "yes"), bitrate
 
 
-class CanLink:
+class CanLink(Link):
     """The byte link of one fin node on a shared CAN bus (read/write/in_waiting/timeout/close, as SerialLink)."""
 
     def __init__(self, url: str, mux: CanBusMux, node: int, timeout: float | None = 0.1) -> None:
         self.url = url
-        self.mux = mux
+        self._mux = mux
         self.node = node
         self.timeout = timeout
         self.inbox = mux.inbox(node)
-        #: a node of the simulated bus (fin-bus) paces in lockstep like sim://: no wall-clock keep-alives
-        self.lockstep = channel_is_simulated(mux.key[1])
+        self._lockstep = channel_is_simulated(mux.key[1])
         self._pending = bytearray()  # host bytes not yet ended by 0x00
         self.frames_sent = 0
         self.chunks_dropped = 0
         self._closed = False
+
+    @property
+    def lockstep(self) -> bool:
+        """A node of the simulated bus (fin-bus) paces in lockstep like sim://: no wall-clock keep-alives."""
+        return self._lockstep
+
+    @property
+    def mux(self) -> CanBusMux:
+        """The shared bus this node's link is on."""
+        return self._mux
 
     @property
     def in_waiting(self) -> int:
@@ -112,11 +121,11 @@ def channel_is_simulated(channel: str) -> bool:
     return channel in SIMULATED_PORTS
 
 
-def open_url(url: str) -> CanLink:
+def open_url(url: DeviceUrl) -> CanLink:
     """Open (or join) the bus a can:// URL names and return node N's link."""
     interface, channel, node, fd, bitrate = parse_can_url(url)
     try:
         mux = acquire(interface, channel, fd, bitrate)
     except Exception as exc:  # python-can raises several types (CanError, OSError, ValueError, serial errors)
         raise TransportError(f"cannot open CAN {interface} channel {channel}: {exc}") from None
-    return CanLink(url, mux, node)
+    return CanLink(url.text, mux, node)

@@ -24,15 +24,19 @@ flaky cable would.
 
 from __future__ import annotations
 
+import subprocess
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
-from urllib.parse import parse_qsl, urlsplit
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import serial
 
 from bench.transport.base import Link, TransportError
+
+if TYPE_CHECKING:
+    from bench.transport.can_bus import CanBusMux
 
 FRAME_DELIMITER = 0
 LOST_PORT_MESSAGE = "device reports readiness to read but returned no data (device disconnected?)"
@@ -64,13 +68,6 @@ class FaultSpec:
         return bool(self.ber or self.drop or self.dup or self.stall_every or self.disconnect_every
                     or self.reset_every)
 
-    def describe(self) -> str:
-        """The options that are on, as `key=value` words."""
-        default = FaultSpec()
-        return " ".join(f"{f.name}={getattr(self, f.name):g}" if isinstance(getattr(self, f.name), float)
-                        else f"{f.name}={getattr(self, f.name)}"
-                        for f in fields(self) if getattr(self, f.name) != getattr(default, f.name))
-
 
 def parse_fault_options(options: dict[str, str], url: str, seed: int = 0) -> FaultSpec:
     """Fault options of a URL -> FaultSpec; one-line TransportError for a bad value. `seed`: the URL's seed."""
@@ -94,15 +91,6 @@ def parse_fault_options(options: dict[str, str], url: str, seed: int = 0) -> Fau
     if spec.fault_dir not in ("both", "rx", "tx"):
         raise TransportError(f"bad fault_dir={spec.fault_dir} in {url} (both, rx or tx)")
     return spec
-
-
-def split_fault_options(url: str) -> tuple[dict[str, str], dict[str, str]]:
-    """A URL's query -> (fault options, the other options), in order."""
-    faults: dict[str, str] = {}
-    other: dict[str, str] = {}
-    for key, value in parse_qsl(urlsplit(url).query, keep_blank_values=True):
-        (faults if key in FAULT_OPTIONS else other)[key] = value
-    return faults, other
 
 
 class _Gaps:
@@ -218,7 +206,7 @@ def schedule_for(url: str, spec: FaultSpec) -> FaultSchedule:
     return sched
 
 
-class FaultLink:
+class FaultLink(Link):
     """A Link that passes another link's bytes through a FaultSchedule; `reopen` restarts the device (reset)."""
 
     def __init__(self, url: str, inner: Link, schedule: FaultSchedule,
@@ -230,8 +218,19 @@ class FaultLink:
         self._stall_until = 0.0
         self._lost = False
         self._last_byte = FRAME_DELIMITER  #: a frame ends at a 0x00 that follows a non-zero byte
-        self.lockstep = getattr(inner, "lockstep", None)
-        self.process = getattr(inner, "process", None)
+
+    @property
+    def lockstep(self) -> bool:
+        return self.inner.lockstep
+
+    @property
+    def process(self) -> subprocess.Popen | None:
+        """The inner link's process (after a reset: the relaunched one)."""
+        return self.inner.process
+
+    @property
+    def mux(self) -> CanBusMux | None:
+        return self.inner.mux
 
     @property
     def timeout(self) -> float | None:
@@ -306,7 +305,6 @@ class FaultLink:
         self.inner.close()
         self.inner = self.reopen()
         self._last_byte = FRAME_DELIMITER
-        self.process = getattr(self.inner, "process", None)
 
     def write(self, data: bytes) -> int | None:
         """Writes `data` through the tx faults; returns len(data) as a port does (lost bytes are the wire's)."""

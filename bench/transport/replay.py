@@ -12,24 +12,24 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
-from urllib.parse import parse_qsl, urlsplit
 
 from bench.replay.mock import ReplayMock, ReplayRefused
 from bench.replay.script import ScriptError, load, recording_paths
-from bench.transport.base import TransportError
+from bench.transport.base import Link, TransportError
+from bench.transport.url import DeviceUrl
 
 REPLAY_OPTIONS = ("speed", "stall_s")
 SPIN_S = 0.0005  #: the last half millisecond before a deadline is waited out by yielding, not sleeping
 STALL_S = 3.0  #: wall seconds the stream may wait for a host command once the host has everything before it
 
 
-def parse_replay_url(url: str) -> tuple[Path, float | None, float]:
+def parse_replay_url(url: str | DeviceUrl) -> tuple[Path, float | None, float]:
     """replay://PATH?speed=X|max&stall_s=S -> (path, speed or None for max, stall_s); one-line TransportError."""
-    parts = urlsplit(url)
-    path = Path(parts.netloc + parts.path)
+    url = DeviceUrl.parse(url)
+    path = Path(url.target)
     if not str(path) or str(path) == ".":
         raise TransportError(f"no recording in {url}: give replay://DIR (a campaign directory) or replay://FILE.mcap")
-    options = dict(parse_qsl(parts.query, keep_blank_values=True))
+    options = dict(url.options)
     for key in options:
         if key not in REPLAY_OPTIONS:
             raise TransportError(f"unknown option '{key}' in {url} (valid: {', '.join(REPLAY_OPTIONS)})")
@@ -49,7 +49,7 @@ def parse_speed(text: str, where: str) -> float | None:
     raise TransportError(f"bad speed '{text}' in {where} (a positive number or max)")
 
 
-class ReplayLink:
+class ReplayLink(Link):
     """A Link (bench.transport.base) served by a ReplayMock."""
 
     def __init__(self, url: str, mock: ReplayMock, stall_s: float = STALL_S,
@@ -120,7 +120,7 @@ class ReplayLink:
         self._closed = True
 
 
-def recorded_material(url: str) -> str | None:
+def recorded_material(url: str | DeviceUrl) -> str | None:
     """The fin material a replay:// URL's recording was made with (for the campaign check), None if unknown."""
     from bench import journal as jn
     from bench.replay.script import recording_paths
@@ -136,7 +136,7 @@ def recorded_material(url: str) -> str | None:
         return None
 
 
-def check_url(url: str) -> None:
+def check_url(url: DeviceUrl) -> None:
     """The URL's options and that its path is a recording a replay can serve (no file is read yet)."""
     path, _, _ = parse_replay_url(url)
     try:
@@ -145,11 +145,11 @@ def check_url(url: str) -> None:
         raise TransportError(str(exc)) from None
 
 
-def open_url(url: str) -> ReplayLink:
+def open_url(url: DeviceUrl) -> ReplayLink:
     """Load the recording a replay:// URL names and serve it in process."""
     path, speed, stall_s = parse_replay_url(url)
     try:
         script = load(path, str(path))
     except ScriptError as exc:
         raise TransportError(str(exc)) from None
-    return ReplayLink(url, ReplayMock(script, speed), stall_s)
+    return ReplayLink(url.text, ReplayMock(script, speed), stall_s)

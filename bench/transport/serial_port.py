@@ -6,10 +6,11 @@ from pathlib import Path
 
 import serial
 
-from bench.transport.base import TransportError
+from bench.transport.base import Link, TransportError
+from bench.transport.url import DeviceUrl
 
 
-class SerialLink:
+class SerialLink(Link):
     """A pyserial port (a device path or a pyserial URL), with the URL it was opened from."""
 
     def __init__(self, url: str, port: str | None = None, timeout: float = 0.1) -> None:
@@ -41,13 +42,13 @@ class SerialLink:
         self._ser.close()
 
 
-def check_url(url: str) -> None:
+def check_url(url: DeviceUrl) -> None:
     """A plain device path must exist (pyserial URLs such as loop:// or socket:// are checked when opened)."""
-    if "://" not in url and url.startswith("/") and not Path(url).exists():
+    if not url.scheme and url.target.startswith("/") and not Path(url.target).exists():
         raise TransportError(f"no serial port {url}: is the fin controller plugged in and powered? "
                              "`finbench ports` lists the ports there are")
 
 
-def open_url(url: str) -> SerialLink:
-    """Open a serial device path or pyserial URL."""
-    return SerialLink(url)
+def open_url(url: DeviceUrl) -> SerialLink:
+    """Open a serial device path or pyserial URL (pyserial parses its own URLs from the text)."""
+    return SerialLink(url.text)

@@ -8,14 +8,15 @@ neither SIM_OPTIONS nor FAULT_OPTIONS are refused by name.
 from __future__ import annotations
 
 import os
+import subprocess
 import time
 from pathlib import Path
-from urllib.parse import parse_qsl, urlsplit
 
 from bench.transport.base import Link, TransportError
 from bench.transport.child import PortProcess
 from bench.transport.faults import FAULT_OPTIONS, FaultSpec, open_with_faults, parse_fault_options
 from bench.transport.serial_port import SerialLink
+from bench.transport.url import DeviceUrl
 from domain import materials
 from domain.materials import MATERIALS_DIR
 
@@ -54,13 +55,21 @@ class SimLink(SerialLink):
 
     def __init__(self, url: str, material: str, options: dict[str, str]) -> None:
         self.sim = SimProcess(material, options)
-        self.process = self.sim.process
         self.port = self.sim.port
         try:
             super().__init__(url, self.port)
         except TransportError:
             self.sim.stop()
             raise
+
+    @property
+    def lockstep(self) -> bool:
+        """fin-sim paces its output by the host's heartbeats (firmware/README.md): no wall-clock keep-alive."""
+        return True
+
+    @property
+    def process(self) -> subprocess.Popen:
+        return self.sim.process
 
     def close(self) -> None:
         try:
@@ -69,18 +78,23 @@ class SimLink(SerialLink):
             self.sim.stop()
 
 
-def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
+def sim_material(url: DeviceUrl) -> str:
+    """The material a sim:// URL names (its target without slashes)."""
+    return url.target.strip("/")
+
+
+def parse_sim_url(url: str | DeviceUrl) -> tuple[str, dict[str, str]]:
     """sim://MATERIAL?opt=value... -> (material, fin-sim options); one-line TransportError for anything unknown.
 
     Fault options (FAULT_OPTIONS) are accepted and left out of the result: parse_sim_faults reads them.
     """
-    parts = urlsplit(url)
-    material = (parts.netloc + parts.path).strip("/")
+    url = DeviceUrl.parse(url)
+    material = sim_material(url)
     valid = sim_materials()
     if material not in valid:
         raise TransportError(f"unknown material '{material}' in {url} (valid: {', '.join(valid)})")
     options: dict[str, str] = {}
-    for key, value in parse_qsl(parts.query, keep_blank_values=True):
+    for key, value in url.options:
         if key in FAULT_OPTIONS:
             continue
         if key not in SIM_OPTIONS:
@@ -96,33 +110,36 @@ def parse_sim_url(url: str) -> tuple[str, dict[str, str]]:
     return material, options
 
 
-def parse_sim_faults(url: str) -> FaultSpec:
+def parse_sim_faults(url: str | DeviceUrl) -> FaultSpec:
     """The fault options of a sim:// URL (their seed defaults to the URL's seed)."""
-    faults = {k: v for k, v in parse_qsl(urlsplit(url).query, keep_blank_values=True) if k in FAULT_OPTIONS}
-    _, options = parse_sim_url(url)
+    url = DeviceUrl.parse(url)
+    return _fault_spec(url, parse_sim_url(url)[1])
+
+
+def _fault_spec(url: DeviceUrl, options: dict[str, str]) -> FaultSpec:
+    faults = {k: v for k, v in url.options if k in FAULT_OPTIONS}
     try:
         seed = int(options.get("seed", "0"))
     except ValueError:
         seed = 0
-    return parse_fault_options(faults, url, seed)
+    return parse_fault_options(faults, url.text, seed)
 
 
-def check_url(url: str) -> None:
+def check_url(url: DeviceUrl) -> None:
     """The material and the options of a sim:// URL."""
-    parse_sim_url(url)
     parse_sim_faults(url)
 
 
-def open_url(url: str) -> Link:
+def open_url(url: DeviceUrl) -> Link:
     """Launch fin-sim for a sim:// URL and open its pseudo-terminal (through the fault link if faults are asked)."""
     material, options = parse_sim_url(url)
-    spec = parse_sim_faults(url)
-    return open_with_faults(url, spec, lambda: SimLink(url, material, options))
+    spec = _fault_spec(url, options)
+    return open_with_faults(url.text, spec, lambda: SimLink(url.text, material, options))
 
 
 def wait_closed(link: Link, timeout: float = 5.0) -> None:
     """For tests: waits until a SimLink's process has exited."""
-    proc = getattr(link, "process", None)
+    proc = link.process
     deadline = time.monotonic() + timeout
     while proc is not None and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)

@@ -93,8 +93,8 @@ def test_same_seed_same_samples_and_no_loss_at_max_speed(tmp_path: Path) -> None
     for gait_id, entry in first.gaits.items():
         a = read_recording(tmp_path / "a" / entry.file, validate=True)
         b = read_recording(tmp_path / "b" / second.gaits[gait_id].file, validate=True)
-        assert np.array_equal(a.sample_index, b.sample_index)
-        assert np.array_equal(a.samples, b.samples)  # every decoded field of every sample
+        assert np.array_equal(a.index, b.index)
+        assert np.array_equal(a.sample_rows(), b.sample_rows())  # every decoded field of every sample
         assert entry.attempts == 1 and second.gaits[gait_id].attempts == 1  # no retry, no reconnect
         events = [[(e.kind, e.sample_index) for e in r.messages["/fin/events"]] for r in (a, b)]
         assert events[0] == events[1] and len(events[0]) > 4
