@@ -3,6 +3,7 @@ the runner and the closed loop's DevicePlant failing the same way on the same de
 
 from __future__ import annotations
 
+import datetime as dt
 import io
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import pytest
 from analysis.closed_loop.device_plant import DevicePlant
 from bench import calibration as cal
 from bench import campaign as cp
+from bench import campaign_dir
 from bench.device import Received
 from bench.progress import TerminalUI
 from bench.runner import Context, Runner
@@ -183,6 +185,25 @@ def test_runner_and_device_plant_raise_the_same_fault_type(tmp_path: Path) -> No
             for _ in range(100):
                 plant.run_cycle(np.array([2.0, 30.0, 20.0, 0.0, 0]))
     assert type(by_runner.value) is type(by_plant.value) is DeviceFaulted
+
+
+def test_resume_clear_fault_clears_a_device_latched_at_connect(tmp_path: Path) -> None:
+    inner = open_link(SIM)
+    try:
+        kept = KeptLink(inner)
+        Session.open(SIM, open_link=lambda url: kept).command(Estop())
+        (tmp_path / "c.toml").write_text(CAMPAIGN.format(device=SIM))
+        ui = TerminalUI(interactive=False, stream=io.StringIO())
+        common = {"yes": True, "ui": ui, "open_link": lambda url: kept, "confirm": lambda item: True,
+                  "now": dt.datetime.now(dt.UTC)}
+        refused = campaign_dir.start(tmp_path / "c.toml", tmp_path / "d", None, **common)
+        assert refused.exit_code == 2 and "campaign stopped: device sim-rigid is in ESTOP (ESTOP); clear the " \
+            "cause, then `finbench resume DIR --clear-fault`" in refused.message
+        resumed = campaign_dir.resume(tmp_path / "d", None, None, clear_fault=True, **common)
+        assert resumed.exit_code == 0 and "campaign complete: 1 done" in resumed.message
+        assert "was in ESTOP: cleared (--clear-fault)" in ui.stream.getvalue()
+    finally:
+        inner.close()
 
 
 class BareLink(Link):
