@@ -193,9 +193,14 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     w = _parse(Weights, weights)
     _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps),  # type: ignore[arg-type]
                        risk=_risk(risk, max_spread, max_power), threads=threads)
+    from analysis.closed_loop.controller import ControllerGains
+    from analysis.inverse.forward import reachable_thrust
     from bench.device import DeviceError
     from bench.transport import TransportError
 
+    # before the device opens: an LSTM predicts this table for seconds on a loaded machine, and a device that
+    # hears nothing for its watchdog period stops (the heartbeats go with the loop's reads)
+    lo, hi = reachable_thrust(sel.model)
     if device is not None:
         from analysis.closed_loop.device_plant import DevicePlant
 
@@ -209,10 +214,6 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         plant = ModelPlant(plant_model, seed=seed)
     from tqdm import tqdm
 
-    from analysis.closed_loop.controller import ControllerGains
-    from analysis.inverse.forward import reachable_thrust
-
-    lo, hi = reachable_thrust(sel.model)
     gains = ControllerGains(max_thrust_n=hi, min_thrust_n=lo)
     click.echo(f"requests limited to the selector's reachable thrust {lo:+.3f} .. {hi:+.3f} N")
     if 1 not in sel.directions:
