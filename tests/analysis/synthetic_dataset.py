@@ -17,7 +17,7 @@ import pandas as pd
 
 from analysis.kinematics import commanded_angles, pitch_phase_deg
 from domain.attainable import attainable, limits
-from domain.gait import GAIT_COLUMNS
+from domain.gait import GAIT_COLUMNS, Gait
 from domain.tables import paper_table
 
 #: per material: thrust gain, backward-thrust ratio, power gain (calibrated loosely to DESIGN.md section 4)
@@ -73,11 +73,7 @@ def truth(gaits: pd.DataFrame, material: str) -> Truth:
 
 
 def _gait_id(i: int, row: pd.Series) -> str:
-    d = "bwd" if row.direction else "fwd"
-    return (
-        f"g{i:04d}_f{row.frequency_hz:.3f}_s{row.stroke_amplitude_deg:g}"
-        f"_p{row.pitch_amplitude_deg:g}_o{row.stroke_pitch_offset_deg:g}_{d}"
-    )
+    return Gait.from_dict(row).gait_id(i)
 
 
 def _sha256(path: Path) -> str:

@@ -20,8 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from analysis.dataset import extract_all, find_recordings  # noqa: E402
 from tests.analysis.sim_campaign import campaign_text, run_campaign  # noqa: E402
 
-PAPER_GRID = dict(stroke=[0, 15, 25, 32.5, 40, 55], pitch=[0, 15, 25, 32, 38, 55],
-                  freq=[0.75, 1.0, 1.25, 1.5, 1.75, 2.0], offset=[-22.5, 0, 22.5, 45])
+from domain.tables import PAPER_GRID as _TABLE  # noqa: E402
+
+PAPER_GRID = dict(stroke=list(_TABLE["stroke_amplitude_deg"]), pitch=list(_TABLE["pitch_amplitude_deg"]),
+                  freq=list(_TABLE["frequency_hz"]), offset=list(_TABLE["stroke_pitch_offset_deg"]))
 
 
 def _timed(paths: list[Path], workers: int) -> tuple[float, int, list]:
