@@ -18,9 +18,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from analysis.dataset import extract_all, find_recordings  # noqa: E402
-from tests.analysis.sim_campaign import campaign_text, run_campaign  # noqa: E402
-
 from domain.tables import PAPER_GRID as _TABLE  # noqa: E402
+from tests.analysis.sim_campaign import campaign_text, run_campaign  # noqa: E402
 
 PAPER_GRID = dict(stroke=list(_TABLE["stroke_amplitude_deg"]), pitch=list(_TABLE["pitch_amplitude_deg"]),
                   freq=list(_TABLE["frequency_hz"]), offset=list(_TABLE["stroke_pitch_offset_deg"]))
