@@ -31,6 +31,11 @@ from domain.calibration import channel_constants
 from domain.gait import Gait
 from protocol.messages import Event, EventKind, Samples, SimTruth, TareResult
 
+#: the device watchdog the closed loop configures (ms): a campaign's default (bench.campaign), not the firmware's
+#: 250 ms: between two cycles the host decides the next gait, and on a loaded 2-core machine its process can be
+#: scheduled out for ~0.3 s (measured with an LSTM loop beside four busy processes: the 250 ms watchdog tripped)
+WATCHDOG_MS = 1000
+
 
 @dataclass(frozen=True)
 class DeviceCycle:
@@ -95,13 +100,14 @@ class DevicePlant:
         self._tare: TareResult | None = None
 
     @classmethod
-    def open(cls, url: str | DeviceUrl, **kwargs: Any) -> DevicePlant:
+    def open(cls, url: str | DeviceUrl, watchdog_ms: int = WATCHDOG_MS, **kwargs: Any) -> DevicePlant:
         """Opens the device a URL names (sim://MATERIAL, a serial port, replay://...) and connects the session
-        (bench.session: HELLO/INFO, a latched device refused, CONFIGURE every channel at the rates its INFO gives)."""
+        (bench.session: HELLO/INFO, a latched device refused, CONFIGURE every channel at the rates its INFO gives,
+        with the watchdog at `watchdog_ms`)."""
         # the closed loop's pacing: frames that arrive before a command's ACK are taken as they come (take_replies)
         session = Session.attach(url, take_replies=True, reply_timeout_s=kwargs.get("frame_timeout_s", 10.0))
         plant = cls(session, **kwargs)  # its frame handler sees the session from HELLO on
-        session.connected()
+        session.connected(watchdog_ms=watchdog_ms)
         return plant
 
     @property
