@@ -38,12 +38,15 @@ class LoopRecorder:
         self.recorder.frame(r.message, time.time_ns())
 
     def cycle(self, r: CycleRecord) -> None:
-        """The gait the selector chose for loop cycle r.cycle (on /fin/gait, as a campaign records its gaits)."""
-        gait = Gait(r.frequency_hz, r.stroke_amplitude_deg, r.pitch_amplitude_deg, r.stroke_pitch_offset_deg,
-                    r.direction).to_dict()
-        self.recorder.gait({"index": r.cycle, "gait_id": f"cycle-{r.cycle:05d}", "gait": gait,
-                            "requested": gait, "attainable": True, "policy": "closed-loop", "action": "selected"},
-                           1, time.time_ns())
+        """Loop cycle r.cycle: the gait the selector chose (on /fin/gait, as a campaign records its gaits) and the
+        decision's predicted 90 % interval beside the measured cycle means (on /loop/cycle)."""
+        g = Gait(r.frequency_hz, r.stroke_amplitude_deg, r.pitch_amplitude_deg, r.stroke_pitch_offset_deg,
+                 r.direction)
+        now = time.time_ns()
+        self.recorder.gait({"index": r.cycle, "gait_id": f"cycle-{r.cycle:05d}", "gait": g.to_dict(),
+                            "requested": g.to_dict(), "attainable": g.attainable, "policy": "closed-loop",
+                            "action": "selected"}, 1, now)
+        self.recorder.loop_cycle(r.as_dict(), now)
 
     def finish(self) -> Finished:
         """Stop recording and publish the file (also after a device fault: what was recorded is kept)."""

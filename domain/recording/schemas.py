@@ -48,6 +48,12 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
                   ("samples_received", "uint64", False), ("samples_lost", "uint64", False),
                   ("samples_dropped_device", "uint64", False)],
     "RawBytes": [("offset", "uint64", False), ("data", "bytes", False)],
+    "LoopCycle": [("cycle", "uint32", False), ("request_n", "double", False),
+                  ("predicted_thrust_n", "double", False), ("predicted_thrust_lo_n", "double", False),
+                  ("predicted_thrust_hi_n", "double", False), ("predicted_power_w", "double", False),
+                  ("predicted_power_lo_w", "double", False), ("predicted_power_hi_w", "double", False),
+                  ("measured_thrust_n", "double", False), ("measured_power_w", "double", False),
+                  ("inside_domain", "bool", False)],
 }
 
 #: topic -> message name (docs/architecture.md, "Recording")
@@ -61,6 +67,10 @@ TOPICS = {
     "/fin/link": "LinkStats",
     "/raw/tx": "RawBytes",
     "/raw/rx": "RawBytes",
+}
+#: topics registered on their first message only (a campaign's gait recordings do not carry them)
+LAZY_TOPICS = {
+    "/loop/cycle": "LoopCycle",  #: a closed loop's decision per cycle: predicted interval beside the measured means
 }
 
 
@@ -90,4 +100,5 @@ Gait = CLASSES["Gait"]
 Tare = CLASSES["Tare"]
 Truth = CLASSES["Truth"]
 LinkStats = CLASSES["LinkStats"]
+LoopCycle = CLASSES["LoopCycle"]
 RawBytes = CLASSES["RawBytes"]

@@ -111,6 +111,17 @@ class GaitRecorder:
         self._w.add_message(self._channels[can_frames.TOPIC], log_time_ns, can_frames.encode(frame), log_time_ns,
                             self._seq[can_frames.TOPIC])
 
+    def loop_cycle(self, values: dict[str, Any], log_time_ns: int) -> None:
+        """A closed loop's cycle (schemas.MESSAGES["LoopCycle"] fields: the decision's predicted interval beside
+        the measured cycle means); /loop/cycle is registered on the first one."""
+        topic = "/loop/cycle"
+        if topic not in self._channels:
+            cls = schemas.CLASSES[schemas.LAZY_TOPICS[topic]]
+            self._channels[topic] = self._w.register_channel(topic, "protobuf", register_schema(self._w, cls))
+            self._seq[topic] = 0
+        names = [name for name, _, _ in schemas.MESSAGES["LoopCycle"]]
+        self._put(topic, schemas.LoopCycle(**{k: values[k] for k in names}), log_time_ns)
+
     def raw(self, direction: str, data: bytes, log_time_ns: int) -> None:
         """Bytes as written to (`tx`) or read from (`rx`) the device, in the chunks they moved in."""
         topic = f"/raw/{direction}"

@@ -50,6 +50,23 @@ def test_the_recording_holds_the_link_every_frame_and_every_cycle_gait(flown):
     assert not list(flown.glob(".*.partial"))
 
 
+def test_each_cycles_predicted_interval_stands_beside_its_measured_means(flown):
+    """/loop/cycle, read with the plain mcap reader and the schema stored in the file."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    with open(flown / "device.mcap", "rb") as fh:
+        msgs = [m for _, _, _, m in make_reader(fh, decoder_factories=[DecoderFactory()])
+                .iter_decoded_messages(topics=["/loop/cycle"])]
+    rows = _rows(flown / "cycles.csv")
+    assert len(msgs) == len(rows) == CYCLES
+    for m, r in zip(msgs, rows, strict=True):
+        assert m.cycle == int(r["cycle"])
+        assert m.measured_thrust_n == float(r["measured_thrust_n"])
+        assert m.predicted_thrust_lo_n <= m.predicted_thrust_n <= m.predicted_thrust_hi_n
+        assert m.inside_domain
+
+
 def test_the_replayed_loop_measures_exactly_what_the_device_measured(flown, tmp_path):
     res = _fly(f"replay://{flown / 'device.mcap'}?speed=max", tmp_path / "replay", "--no-record")
     assert res.exit_code == 0, res.output
