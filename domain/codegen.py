@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from domain import attainable, channels
+from protocol.codegen import write_or_check
 
 ROOT = Path(__file__).resolve().parent.parent
 HEADER = ROOT / "firmware" / "core" / "generated" / "fin_domain.h"
@@ -109,21 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="exit 1 if a committed file differs")
     args = ap.parse_args(argv)
-    stale = []
-    for path, fn in targets().items():
-        text = fn()
-        current = path.read_text(encoding="utf-8") if path.exists() else None
-        if current == text:
-            continue
-        if args.check:
-            stale.append(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
-            print(f"wrote {path.relative_to(ROOT)}")
-    for path in stale:
-        print(f"stale generated file: {path.relative_to(ROOT)} (run `python -m domain.codegen`)", file=sys.stderr)
-    return 1 if stale else 0
+    return write_or_check(targets(), args.check, "python -m domain.codegen")
 
 
 if __name__ == "__main__":

@@ -27,27 +27,38 @@ def targets() -> dict[Path, Callable[[Definition], str]]:
     return out
 
 
+def write_or_check(texts: dict[Path, Callable[[], str]], check: bool, command: str) -> int:
+    """Write each generated file whose text changed, or with `check` name the stale ones; 1 if any is stale."""
+    stale = []
+    for path, fn in texts.items():
+        text = fn()
+        current = path.read_text(encoding="utf-8") if path.exists() else None
+        if current == text:
+            continue
+        if check:
+            stale.append(path)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+            print(f"wrote {_shown(path)}")
+    for path in stale:
+        print(f"stale generated file: {_shown(path)} (run `{command}`)", file=sys.stderr)
+    return 1 if stale else 0
+
+
+def _shown(path: Path) -> Path:
+    """The path relative to the repository when it lies inside it."""
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+
 def main(argv: list[str] | None = None) -> int:
     """Write (or with --check, compare) every generated file."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--check", action="store_true", help="exit 1 if a committed file differs")
     args = ap.parse_args(argv)
     defn = load()
-    stale = []
-    for path, fn in targets().items():
-        text = fn(defn)
-        current = path.read_text(encoding="utf-8") if path.exists() else None
-        if current == text:
-            continue
-        if args.check:
-            stale.append(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
-            print(f"wrote {path.relative_to(ROOT)}")
-    for path in stale:
-        print(f"stale generated file: {path.relative_to(ROOT)} (run `python -m protocol.codegen`)", file=sys.stderr)
-    return 1 if stale else 0
+    texts = {path: (lambda fn=fn: fn(defn)) for path, fn in targets().items()}
+    return write_or_check(texts, args.check, "python -m protocol.codegen")
 
 
 if __name__ == "__main__":
