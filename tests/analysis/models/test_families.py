@@ -221,9 +221,10 @@ def test_the_batch_cost_flag_decides_the_search(tiny_models, monkeypatch):
         model = load_forward_model(str(models_dir), "pdms-1-10", "tiny")
         assert model.name == "tiny"
         hooke = Selector(model, "hooke-jeeves", config=hj)
+        described = int(hooke.model is not hooke.base_model)  # a model with intervals: one call describes the pick
         out[batch_cost] = (
             hooke.hj_exploration,
-            hooke.select(cases.current[0], 0.3, Weights(*cases.weights[0])).model_calls,
+            hooke.select(cases.current[0], 0.3, Weights(*cases.weights[0])).model_calls - described,
             Selector(model, "gps").select_batch(cases.current, target, cases.weights),
         )
     assert out[True][0] == "sequential" and out[False][0] == "stencil"
