@@ -85,7 +85,7 @@ common = [
     click.option("--max-spread", type=float, default=None, help="exclude gaits whose thrust sigma exceeds this (N)"),
     click.option("--max-power", type=float, default=None,
                  help="power ceiling (W) judged on the 90 % upper bound: no gait predicted to exceed it is chosen"),
-    click.option("--threads", type=int, default=1, show_default=True,
+    click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
                  help="torch intra-op threads per decision (numpy's BLAS always gets one)"),
 ]
 
@@ -290,12 +290,15 @@ def sweep(models: str, out_dir: str, jobs: int, materials: str, request_sets: st
     """The paper's weight sweep: 231 weights x 1000 requests x materials x request sets, resumable."""
     import os
 
-    from analysis.sweep import SweepSpec, headline, run_sweep
+    from analysis.sweep import SweepError, SweepSpec, headline, run_sweep
 
     spec = SweepSpec(models, family, tuple(materials.split(",")), tuple(request_sets.split(",")), algorithm,
                      seed=seed, chunk_weights=chunk, risk=_risk(risk, max_spread, max_power))
     t0 = time.perf_counter()
-    rows = run_sweep(spec, out_dir, jobs or os.cpu_count() or 1, limit)
+    try:
+        rows = run_sweep(spec, out_dir, jobs or os.cpu_count() or 1, limit)
+    except SweepError as exc:
+        raise click.ClickException(str(exc)) from None
     click.echo(f"{len(rows)} weight rows in {out_dir}/results.jsonl ({time.perf_counter() - t0:.1f} s this run)")
     for name, h in headline(rows).items():
         click.echo(f"{name:22s} (0.8,0,0.2) vs (1,0,0): thrust loss +{h['thrust_loss_added_n']:.3f} N, "
