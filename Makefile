@@ -37,6 +37,7 @@ reliability-ci: setup
 generate: venv
 	$(BIN)/python -m protocol.codegen
 	$(BIN)/python -m domain.codegen
+	$(BIN)/python firmware/sim/codegen.py
 
 bench: setup
 	@for b in tests/benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

@@ -5,6 +5,7 @@ URLs (DESIGN rule 4):
   sim://MATERIAL?seed=S&speed=X                                      fin-sim on a pty          (sim.py)
   replay://RECORDING                                                 a recording as the device (replay.py)
   can://INTERFACE/CHANNEL?node=N                                     the controller over CAN    (can.py)
+  qemu://MATERIAL?seed=S                                             the Cortex-M image + plant in QEMU (qemu.py)
 A URL's text is parsed once, into a bench.transport.url.DeviceUrl (scheme, target, options, text), which callers
 hand along; `check_url` and `open_link` take either. Each scheme module defines `open_url(url: DeviceUrl) -> Link`
 and may define `check_url(url: DeviceUrl)` (what can be checked before a run creates anything: the URL's form, a
@@ -33,8 +34,9 @@ SCHEME_MODULES = {
     "sim": "bench.transport.sim",
     "replay": "bench.transport.replay",
     "can": "bench.transport.can",
+    "qemu": "bench.transport.qemu",
 }
-SCHEMES = ("serial path", "sim://", "replay://", "can://")
+SCHEMES = ("serial path", "sim://", "replay://", "can://", "qemu://")
 
 __all__ = [
     "DeviceUrl", "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "fin_sim_path",

@@ -136,8 +136,10 @@ static fin_status_t control_gait(fin_device_t *d)
 static fin_status_t control_step(fin_device_t *d)
 {
     fin_status_t st = read_adc_now(d);
-    if (st != FIN_OK) return fin_device_enter_fault(d, FIN_STATE_FAULT, FIN_FAULT_FLAG_SENSOR, FIN_EVENT_KIND_FAULT);
     bool safe = d->state == FIN_STATE_FAULT || d->state == FIN_STATE_ESTOP;
+    /* a sensor that keeps failing faults once: latched, the actuators just stay off (no EVENT every step) */
+    if (st != FIN_OK && safe) return fin_device_actuators_off(d);
+    if (st != FIN_OK) return fin_device_enter_fault(d, FIN_STATE_FAULT, FIN_FAULT_FLAG_SENSOR, FIN_EVENT_KIND_FAULT);
     bool trip = false;
     fin_watchdog_check(&d->watchdog, d->now_us, &trip);
     if (trip && !safe)

@@ -1,4 +1,4 @@
-/* Simulated calibration fixture (host build only): holds the fin at reference angles with the motors off, or hangs a
+/* Simulated calibration fixture (host build and PIL image): holds the fin at reference angles with the motors off, or hangs a
  * static reference load on the load cell; two hooks around the plant (its step and its ADC read) apply it. */
 #ifndef FIN_FIXTURE_H
 #define FIN_FIXTURE_H

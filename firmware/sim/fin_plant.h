@@ -1,4 +1,4 @@
-/* Simulated fin plant (host build only): blade-element fin, two DC gearmotor servos and the sensor board. */
+/* Simulated fin plant (host build and PIL image): blade-element fin, two DC gearmotor servos and the sensor board. */
 #ifndef FIN_PLANT_H
 #define FIN_PLANT_H
 

@@ -1,4 +1,4 @@
-# Simulated plant (host build only) and the calibration harness fin-calib; included by firmware/Makefile.
+# Simulated plant (host build; port/pil/pil.mk builds it for the Cortex-M too) and the calibration harness fin-calib; included by firmware/Makefile.
 SIM_SRC := sim/fin_plant.c sim/fin_hydro.c sim/fin_servo.c sim/fin_sensors.c sim/fin_rng.c sim/fin_params.c
 SIM_SRC += sim/fin_fixture.c sim/fin_adc_check.c
 SIM_INC := -Isim

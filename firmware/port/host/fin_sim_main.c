@@ -53,7 +53,7 @@ static fin_status_t port_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS])
 }
 
 static bool g_fixture_enabled = true; /* --no-fixture clears it */
-static size_t port_read(void *ctx, uint8_t *b, size_t n) { return host_link_read(&((sim_t *)ctx)->link, b, n); }
+static size_t port_read(void *ctx, uint8_t *b, size_t n) { return host_input_read(&((sim_t *)ctx)->link.input, b, n); }
 static size_t port_write(void *ctx, const uint8_t *b, size_t n) { return host_link_write(&((sim_t *)ctx)->link, b, n); }
 
 static void usage(FILE *f)
@@ -142,7 +142,7 @@ static int wait_frame(host_link_t *l, int grace_ms)
     struct timespec t0;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (;;) {
-        int type = host_link_release_next(l);
+        int type = host_input_release_next(&l->input);
         if (type >= 0) return type;
         int left = -1;
         if (grace_ms >= 0) {
@@ -154,8 +154,8 @@ static int wait_frame(host_link_t *l, int grace_ms)
         }
         int got = host_link_pull(l, left);
         if (got < 0) return -1;
-        if (got == 0 && l->in_len == sizeof l->in) { /* 64 KiB without a frame end: hand the garbage to the core */
-            host_link_release_all(l);
+        if (got == 0 && host_input_full(&l->input)) { /* 64 KiB without a frame end: hand the garbage to the core */
+            host_input_release_all(&l->input);
             return 0;
         }
     }
@@ -172,7 +172,7 @@ static int horizon(fin_device_t *dev, sim_t *s, bool session, int grace_ms)
         if (type < 0) return 0;
         if (type == FIN_MSG_HEARTBEAT) return 1;
         if (type == FIN_MSG_SIM_FIXTURE && g_fixture_enabled)
-            host_fixture_take(&s->link, dev, &s->fixture, &s->plant);
+            host_fixture_take(&s->link.input, dev, &s->fixture, &s->plant);
         fin_device_poll(dev); /* same simulated time: handles the frame, sends its answer */
         fin_device_info_t info;
         fin_device_get_info(dev, &info);
@@ -185,11 +185,11 @@ static void release_input(fin_device_t *dev, sim_t *s)
 {
     bool any = false;
     int type;
-    while ((type = host_link_release_next(&s->link)) >= 0) {
+    while ((type = host_input_release_next(&s->link.input)) >= 0) {
         any = true;
-        if (type == FIN_MSG_SIM_FIXTURE && g_fixture_enabled) host_fixture_take(&s->link, dev, &s->fixture, &s->plant);
+        if (type == FIN_MSG_SIM_FIXTURE && g_fixture_enabled) host_fixture_take(&s->link.input, dev, &s->fixture, &s->plant);
     }
-    if (!any && s->link.in_len == sizeof s->link.in) host_link_release_all(&s->link); /* 64 KiB without a frame */
+    if (!any && host_input_full(&s->link.input)) host_input_release_all(&s->link.input); /* 64 KiB without a frame */
 }
 
 /* --board-truth: the board's true gain (relative to nominal) and offset (counts) per ADC channel, as JSON. */

@@ -8,11 +8,11 @@ static uint8_t refusal(const fin_device_t *dev, uint8_t kind)
                                                                            : FIN_NACK_REASON_BAD_STATE;
 }
 
-fin_status_t host_fixture_take(host_link_t *l, fin_device_t *dev, fin_fixture_t *fx, fin_plant_t *plant)
+fin_status_t host_fixture_take(host_input_t *l, fin_device_t *dev, fin_fixture_t *fx, fin_plant_t *plant)
 {
     const fin_msg_sim_fixture_t c = l->frame.as.sim_fixture;
     uint8_t seq = l->frame_seq;
-    host_link_cut_frame(l);
+    host_input_cut_frame(l);
     uint8_t reason = refusal(dev, c.kind);
     const double force[3] = {c.force_x_n, c.force_y_n, c.force_z_n};
     if (reason == 0 && fin_fixture_apply(fx, plant, c.kind, c.stroke_deg, c.pitch_deg, force, c.motors_off != 0))

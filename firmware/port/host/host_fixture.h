@@ -4,10 +4,10 @@
 
 #include "fin_device.h"
 #include "fin_fixture.h"
-#include "host_link.h"
+#include "host_input.h"
 
-/* Call right after host_link_release_next returned FIN_MSG_SIM_FIXTURE: cuts the frame from the input, applies it
+/* Call right after host_input_release_next returned FIN_MSG_SIM_FIXTURE: cuts the frame from the input, applies it
    (IDLE only; RELEASE in any state) and queues ACK, or NACK BAD_STATE / FAULT_LATCHED / OUT_OF_RANGE. */
-fin_status_t host_fixture_take(host_link_t *l, fin_device_t *dev, fin_fixture_t *fx, fin_plant_t *plant);
+fin_status_t host_fixture_take(host_input_t *l, fin_device_t *dev, fin_fixture_t *fx, fin_plant_t *plant);
 
 #endif /* HOST_FIXTURE_H */

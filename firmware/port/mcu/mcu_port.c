@@ -1,40 +1,38 @@
-/* Cortex-M4F (STM32F405/F407) port: SysTick clock, USART2 serial, ADC1 inputs, TIM1 PWM motor outputs. */
+/* Cortex-M4F (STM32F405/F407) port: 168 MHz clock tree, SysTick clock, USART2 serial, ADC1 inputs, TIM1 PWM outputs. */
 #include "mcu_port.h"
 
 #include <stdbool.h>
 
+#include "mcu_clock.h"
+#include "mcu_uart.h"
 #include "stm32f4_regs.h"
 
-#define RING 1024u /* power of two */
-
-typedef struct {
-    uint8_t buf[RING];
-    volatile uint32_t head, tail; /* head: next write, tail: next read */
-} ring_t;
-
-static ring_t rx_ring, tx_ring;        /* shared with the USART2 interrupt */
 static volatile uint32_t systick_ms;   /* incremented by SysTick_Handler */
+static mcu_clock_t g_clock;            /* as the RCC reports it after mcu_clock_init */
 
-/* ADC1 channels for FIN_PORT_ADC_* (PA0..PA7 -> IN0..IN7). */
-static const uint8_t adc_channel[FIN_PORT_ADC_CHANNELS] = {0, 1, 2, 3, 4, 5, 6, 7};
+/* One ADC input per FIN_PORT_ADC_* channel: the pin map of firmware/README.md ("Pin map"), which
+   tests/firmware/test_mcu_pins.py compares with this table. USART2 has PA2/PA3 and TIM1 PA8/PA9, so no ADC input
+   is there. */
+typedef struct {
+    uint32_t gpio;                     /* GPIOx_BASE */
+    uint8_t pin;                       /* 0..15 */
+    uint8_t channel;                   /* ADC1_INx */
+} mcu_adc_pin_t;
+
+static const mcu_adc_pin_t adc_pins[FIN_PORT_ADC_CHANNELS] = {
+    [FIN_PORT_ADC_STROKE_POT] = {GPIOA_BASE, 0, 0},       /* PA0 ADC1_IN0 */
+    [FIN_PORT_ADC_PITCH_POT] = {GPIOA_BASE, 1, 1},        /* PA1 ADC1_IN1 */
+    [FIN_PORT_ADC_LOAD_X] = {GPIOC_BASE, 0, 10},          /* PC0 ADC1_IN10 */
+    [FIN_PORT_ADC_LOAD_Y] = {GPIOC_BASE, 1, 11},          /* PC1 ADC1_IN11 */
+    [FIN_PORT_ADC_LOAD_Z] = {GPIOC_BASE, 2, 12},          /* PC2 ADC1_IN12 */
+    [FIN_PORT_ADC_STROKE_CURRENT] = {GPIOC_BASE, 4, 14},  /* PC4 ADC1_IN14 */
+    [FIN_PORT_ADC_PITCH_CURRENT] = {GPIOC_BASE, 5, 15},   /* PC5 ADC1_IN15 */
+    [FIN_PORT_ADC_SUPPLY] = {GPIOC_BASE, 3, 13},          /* PC3 ADC1_IN13 */
+};
 
 void SysTick_Handler(void);
-void USART2_IRQHandler(void);
 
 void SysTick_Handler(void) { systick_ms++; }
-
-void USART2_IRQHandler(void)
-{
-    uint32_t sr = USART_SR(USART2_BASE);
-    if (sr & USART_SR_RXNE) {
-        uint8_t b = (uint8_t)USART_DR(USART2_BASE);
-        if (rx_ring.head - rx_ring.tail < RING) rx_ring.buf[rx_ring.head++ & (RING - 1u)] = b;
-    }
-    if ((sr & USART_SR_TXE) && (USART_CR1(USART2_BASE) & USART_CR1_TXEIE)) {
-        if (tx_ring.tail != tx_ring.head) USART_DR(USART2_BASE) = tx_ring.buf[tx_ring.tail++ & (RING - 1u)];
-        else USART_CR1(USART2_BASE) &= ~USART_CR1_TXEIE;
-    }
-}
 
 static uint64_t mcu_now_us(void *ctx)
 {
@@ -69,9 +67,9 @@ static fin_status_t mcu_read_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS])
 {
     (void)ctx;
     for (unsigned i = 0; i < FIN_PORT_ADC_CHANNELS; i++) {
-        ADC_SQR3(ADC1_BASE) = adc_channel[i];
+        ADC_SQR3(ADC1_BASE) = adc_pins[i].channel;
         ADC_CR2(ADC1_BASE) |= ADC_CR2_SWSTART;
-        uint32_t guard = 100000u;
+        uint32_t guard = 2000u; /* a conversion is ~2 us (40 ADC clocks at 21 MHz): >= 6000 CPU cycles is ample */
         while (!(ADC_SR(ADC1_BASE) & ADC_SR_EOC))
             if (--guard == 0) return FIN_ERR_IO;
         out[i] = (uint16_t)((ADC_DR(ADC1_BASE) & 0xFFFu) << 4); /* 12-bit ADC scaled to the 16-bit protocol range */
@@ -82,46 +80,39 @@ static fin_status_t mcu_read_adc(void *ctx, uint16_t out[FIN_PORT_ADC_CHANNELS])
 static size_t mcu_serial_read(void *ctx, uint8_t *buf, size_t cap)
 {
     (void)ctx;
-    size_t n = 0;
-    while (n < cap && rx_ring.tail != rx_ring.head) buf[n++] = rx_ring.buf[rx_ring.tail++ & (RING - 1u)];
-    return n;
+    return mcu_uart_read(buf, cap);
 }
 
 static size_t mcu_serial_write(void *ctx, const uint8_t *buf, size_t len)
 {
     (void)ctx;
-    size_t n = 0;
-    while (n < len && tx_ring.head - tx_ring.tail < RING) tx_ring.buf[tx_ring.head++ & (RING - 1u)] = buf[n++];
-    if (n) USART_CR1(USART2_BASE) |= USART_CR1_TXEIE;
-    return n;
+    return mcu_uart_write(buf, len);
+}
+
+static void gpio_mode(uint32_t gpio, unsigned pin, uint32_t mode)
+{
+    GPIO_MODER(gpio) = (GPIO_MODER(gpio) & ~(3u << (2u * pin))) | (mode << (2u * pin));
 }
 
 static void gpio_init(void)
 {
     RCC_AHB1ENR |= RCC_AHB1ENR_GPIOAEN | RCC_AHB1ENR_GPIOBEN | RCC_AHB1ENR_GPIOCEN;
-    /* PA0..PA7 analog (11); PA2/PA3 are then re-assigned to USART2 (AF7), so the pots and load cell move to
-       PC0..PC5 on the real board: the channel table above is the place to change. */
-    GPIO_MODER(GPIOA_BASE) |= 0xFFFFu;
-    GPIO_MODER(GPIOA_BASE) = (GPIO_MODER(GPIOA_BASE) & ~(0xFu << 4)) | (0xAu << 4); /* PA2, PA3 AF */
+    for (unsigned i = 0; i < FIN_PORT_ADC_CHANNELS; i++) gpio_mode(adc_pins[i].gpio, adc_pins[i].pin, 3u); /* analog */
+    gpio_mode(GPIOA_BASE, 2, 2u); /* PA2 USART2_TX, AF7 */
+    gpio_mode(GPIOA_BASE, 3, 2u); /* PA3 USART2_RX, AF7 */
     GPIO_AFRL(GPIOA_BASE) = (GPIO_AFRL(GPIOA_BASE) & ~(0xFFu << 8)) | (0x77u << 8);
-    GPIO_MODER(GPIOA_BASE) = (GPIO_MODER(GPIOA_BASE) & ~(0xFu << 16)) | (0xAu << 16); /* PA8, PA9 AF1 (TIM1) */
+    gpio_mode(GPIOA_BASE, 8, 2u); /* PA8 TIM1_CH1 (stroke PWM), AF1 */
+    gpio_mode(GPIOA_BASE, 9, 2u); /* PA9 TIM1_CH2 (pitch PWM), AF1 */
     GPIO_AFRH(GPIOA_BASE) = (GPIO_AFRH(GPIOA_BASE) & ~0xFFu) | 0x11u;
-    GPIO_MODER(GPIOB_BASE) = (GPIO_MODER(GPIOB_BASE) & ~0xFu) | 0x5u; /* PB0, PB1 outputs (direction) */
-}
-
-static void uart_init(void)
-{
-    RCC_APB1ENR |= RCC_APB1ENR_USART2EN;
-    USART_BRR(USART2_BASE) = MCU_CORE_HZ / MCU_UART_BAUD;
-    USART_CR1(USART2_BASE) = USART_CR1_UE | USART_CR1_TE | USART_CR1_RE | USART_CR1_RXNEIE;
-    NVIC_ISER1 = 1u << (USART2_IRQN - 32u);
+    gpio_mode(GPIOB_BASE, 0, 1u); /* PB0 stroke direction, output */
+    gpio_mode(GPIOB_BASE, 1, 1u); /* PB1 pitch direction, output */
 }
 
 static void pwm_init(void)
 {
     RCC_APB2ENR |= RCC_APB2ENR_TIM1EN;
     TIM_PSC(TIM1_BASE) = 0;
-    TIM_ARR(TIM1_BASE) = MCU_CORE_HZ / 20000u - 1u;                /* 20 kHz PWM */
+    TIM_ARR(TIM1_BASE) = g_clock.tim1_hz / MCU_PWM_HZ - 1u;        /* 20 kHz from the actual timer clock */
     TIM_CCMR1(TIM1_BASE) = (6u << 4) | (1u << 3) | (6u << 12) | (1u << 11); /* PWM mode 1, preload, CH1+CH2 */
     TIM_CCER(TIM1_BASE) = (1u << 0) | (1u << 4);
     TIM_BDTR(TIM1_BASE) = 1u << 15;                                /* main output enable */
@@ -132,7 +123,9 @@ static void pwm_init(void)
 static void adc_init(void)
 {
     RCC_APB2ENR |= RCC_APB2ENR_ADC1EN;
+    ADC_CCR = ADC_CCR_ADCPRE_DIV4;                    /* ADCCLK = PCLK2 / 4: 21 MHz at 84 MHz (max 36 MHz) */
     ADC_SMPR2(ADC1_BASE) = 0x3FFFFFFFu & 0x12492492u; /* 28 cycles sample time on IN0..IN9 */
+    ADC_SMPR1(ADC1_BASE) = 0x07FFFFFFu & 0x12492492u; /* ... and on IN10..IN18 */
     ADC_SQR1(ADC1_BASE) = 0;                          /* one conversion per start */
     ADC_CR2(ADC1_BASE) = ADC_CR2_ADON;
 }
@@ -140,15 +133,32 @@ static void adc_init(void)
 fin_status_t mcu_port_init(fin_port_t *port)
 {
     if (port == NULL) return FIN_ERR_ARG;
+    mcu_clock_init(&g_clock);
     gpio_init();
-    uart_init();
+    mcu_uart_init(g_clock.pclk1_hz, MCU_UART_BAUD);
     pwm_init();
     adc_init();
-    SYST_RVR = MCU_CORE_HZ / 1000u - 1u;
+    SYST_RVR = g_clock.hclk_hz / 1000u - 1u;
     SYST_CVR = 0;
     SYST_CSR = 7u; /* core clock, interrupt, enable */
     *port = (fin_port_t){NULL, mcu_now_us, mcu_set_drive, mcu_read_adc, mcu_serial_read, mcu_serial_write};
     return mcu_set_drive(NULL, 0.0f, 0.0f);
 }
 
-void mcu_port_idle(void) { __asm volatile("wfi"); }
+void mcu_port_idle(void)
+{
+    /* sleep only with nothing left to send: the TXE interrupt may never come (an emulator) */
+    mcu_uart_poll();
+    if (mcu_uart_tx_pending() == 0) __asm volatile("wfi");
+}
+
+void mcu_port_service(void) { mcu_uart_poll(); }
+
+const mcu_clock_t *mcu_port_clock(void) { return &g_clock; }
+
+void mcu_port_safe(void)
+{
+    TIM_CCR1(TIM1_BASE) = 0;
+    TIM_CCR2(TIM1_BASE) = 0;
+    TIM_BDTR(TIM1_BASE) &= ~(1u << 15); /* MOE off: both PWM outputs idle */
+}
