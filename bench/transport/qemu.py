@@ -15,10 +15,12 @@ starts; `budget=1` runs under `-icount shift=0` with the image's instruction and
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import os
 import select
 import shutil
+import signal
 import subprocess
 import termios
 import threading
@@ -53,6 +55,15 @@ def qemu_path() -> str:
         raise TransportError(f"{exe} not found: install the Debian package {QEMU_PACKAGE} (apt-get install "
                              f"--no-install-recommends {QEMU_PACKAGE}, or scripts/install-system-deps)")
     return found
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the process that started it dies (Linux prctl PR_SET_PDEATHSIG), so
+    a host killed without closing the link leaves no emulator behind (QEMU, unlike fin-sim, outlives its pty)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def pil_image(fault_injection: bool = False) -> Path:
@@ -91,7 +102,7 @@ class QemuLink(Link):
         if icount:
             args += ["-icount", "shift=0"]
         self._process = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                        stderr=subprocess.PIPE, text=True)
+                                        stderr=subprocess.PIPE, text=True, preexec_fn=_die_with_parent)
         self._reader = threading.Thread(target=self._read_console, name="qemu-console", daemon=True)
         self._reader.start()
         try:
