@@ -181,7 +181,7 @@ def test_runner_and_device_plant_raise_the_same_fault_type(tmp_path: Path) -> No
     assert list((tmp_path / "failed").glob(f"{step.gait_id}.attempt1.mcap"))  # the evidence is kept
 
     with pytest.raises(DeviceFaulted, match="WATCHDOG_TRIP") as by_plant:
-        with DevicePlant.open(WATCHDOG_TRIP) as plant:
+        with DevicePlant.open(WATCHDOG_TRIP, watchdog_ms=250) as plant:  # stalls of 1 s trip 250 ms for sure
             for _ in range(100):
                 plant.run_cycle(np.array([2.0, 30.0, 20.0, 0.0, 0]))
     assert type(by_runner.value) is type(by_plant.value) is DeviceFaulted
