@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
 import click
@@ -34,8 +33,11 @@ def _family_list(ctx: click.Context, param: click.Parameter, value: str) -> tupl
 
 
 def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, ...]) -> str | tuple[str, ...]:
-    """--family for evaluate (several) and interpolate (one): registered families only."""
-    _checked(value if isinstance(value, tuple) else (value,))
+    """--family for evaluate (several) and interpolate (one): registered families, or their ensembles' names
+    (FAMILY-ensN)."""
+    from analysis.models.ensemble import parse_name
+
+    _checked(tuple(parse_name(v)[0] for v in (value if isinstance(value, tuple) else (value,))))
     return value
 
 
@@ -54,44 +56,78 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
               help="auto: a CUDA GPU when present, else CPU.")
 @click.option("--holdout/--no-holdout", default=True, show_default=True,
               help="Exclude the paper's holdout (1.25 Hz, offset 0, amplitude 25 deg) from training.")
+@click.option("--ensemble", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Train N members of each (neural) family, seeds SEED..SEED+N-1, saved as FAMILY-ensN "
+                   "(0: single models).")
+@click.option("--calibration", "calibration_split", type=click.Choice(["planes", "random", "none"]), default="planes",
+              show_default=True,
+              help="How the 90 % prediction intervals are calibrated: planes = leave-one-plane-out folds drawn like "
+                   "the paper's holdout (one more fit per fold, the model trains on every training gait); random = "
+                   "a random calibration split kept out of training; none = no intervals.")
+@click.option("--calibration-fraction", type=click.FloatRange(0.01, 0.5), default=0.15, show_default=True,
+              help="With --calibration random: the share of the non-holdout gaits in the calibration split.")
 @click.option("--force", is_flag=True, help="Replace models already in MODELS.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], models_dir: Path, seed: int,
-          max_epochs: int | None, patience: int, threads: int, device: str, holdout: bool, force: bool,
-          quiet: bool) -> None:
+          max_epochs: int | None, patience: int, threads: int, device: str, holdout: bool, ensemble: int,
+          calibration_fraction: float, calibration_split: str, force: bool, quiet: bool) -> None:
     """Train forward models (gait -> thrust, power) on DATASET for each material and family."""
 
     from analysis.dataset import DatasetError
     from analysis.models.artifacts import model_paths, save_model
     from analysis.models.data import dataset_materials, load_material
-    from analysis.models.training import TrainSettings
+    from analysis.models.ensemble import ensemble_name
+    from analysis.models.training import TrainSettings, train_ensemble
     from analysis.models.training import train as train_one
+    from analysis.models.validity import SHORT
+
+    if ensemble == 1:
+        raise click.BadParameter("an ensemble needs at least 2 members (0: single models)", param_hint="--ensemble")
+    if ensemble:
+        closed = [f for f in families if get_family(f).closed_form]
+        if closed and len(closed) == len(families):
+            raise click.BadParameter(f"{', '.join(closed)}: fitted in closed form, every member would be the same; "
+                                     f"ensembles take neural families", param_hint="--ensemble")
 
     try:
         materials = material or dataset_materials(dataset)
         datas = {m: load_material(dataset, m) for m in materials}
     except (DatasetError, OSError) as exc:
         raise _fail(exc) from None
-    existing = [p for m in materials for f in families for p in model_paths(models_dir, m, f) if p.exists()]
+    # with --ensemble, closed-form families (identical members) train as single models
+    names = {f: ensemble_name(f, ensemble if ensemble and not get_family(f).closed_form else None) for f in families}
+    existing = [p for m in materials for f in families for p in model_paths(models_dir, m, names[f]) if p.exists()]
     if existing and not force:
         raise click.ClickException(f"{existing[0]}: a model is already there (and {len(existing) - 1} more files); "
                                    f"pass --force to replace, or choose another -o")
     settings = TrainSettings(seed=seed, max_epochs=max_epochs, patience=patience, threads=threads, device=device,
-                             holdout=holdout)
+                             holdout=holdout, cal_fraction=calibration_fraction, cal_scheme=calibration_split)
     for m in materials:
         data = datas[m]
-        counts = data.split(holdout).counts()
+        split = data.split(holdout, settings.test_fraction, settings.val_fraction, settings.split_seed,
+                           calibration_fraction, calibration_split)
+        counts = split.counts()
+        if calibration_split == "planes":
+            folds = data.plane_folds(split, settings.split_seed)
+            cal = (f"calibration: {len(folds)} leave-one-plane-out folds ("
+                   f"{', '.join(f'{SHORT[c]} {v:g}' for (c, v), _ in folds)}), "
+                   f"{sum(int(k.sum()) for _, k in folds)} gaits")
+        else:
+            cal = f"calibration {counts['cal']} ({calibration_split})"
         click.echo(f"{m}: {len(data.gaits)} gaits; holdout {counts['holdout']}, train {counts['train']}, "
-                   f"validation {counts['val']}, test {counts['test']}")
+                   f"validation {counts['val']}, {cal}, test {counts['test']}")
         for f in families:
             t0 = time.perf_counter()
             try:
-                model, report = train_one(data, f, settings, progress=not quiet)
+                if names[f] != f:
+                    model, report = train_ensemble(data, f, ensemble, settings, progress=not quiet)
+                else:
+                    model, report = train_one(data, f, settings, progress=not quiet)
                 card = save_model(model, data, report, models_dir, overwrite=force)
             except (DatasetError, FileExistsError) as exc:
                 raise _fail(exc) from None
             tm, hm = report["metrics"]["test"], report["metrics"]["holdout"]
-            click.echo(f"  {f:8s} test {tm['thrust_mae_n']:.4f} N {tm['power_mae_w']:.4f} W | holdout "
+            click.echo(f"  {names[f]:8s} test {tm['thrust_mae_n']:.4f} N {tm['power_mae_w']:.4f} W | holdout "
                        f"{hm['thrust_mae_n']:.4f} N {hm['power_mae_w']:.4f} W | {time.perf_counter() - t0:6.1f} s "
                        f"-> {card}")
 
@@ -102,23 +138,36 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
 @click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Where evaluation.md and evaluation.csv go (default: MODELS).")
 @click.option("--family", "-f", multiple=True, callback=_family,
-              help=f"Only these families (default: all found): {', '.join(family_names())}.")
-def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...]) -> None:
-    """The paper's model table for every model in MODELS on DATASET: test split and holdout, against the noise."""
+              help=f"Only these families or model names (default: all found): {', '.join(family_names())}, "
+                   f"FAMILY-ensN.")
+@click.option("--threads", default=1, show_default=True, help="torch intra-op threads.")
+def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...], threads: int) -> None:
+    """The paper's model table for every model in MODELS on DATASET: test split and holdout, against the noise,
+    with the calibrated 90 % intervals' coverage, width and spread-vs-error rank correlation."""
     from analysis.dataset import DatasetError
     from analysis.models.artifacts import ModelLoadError
+    from analysis.models.evaluate import coverage_table, ranking, to_markdown, to_text
     from analysis.models.evaluate import evaluate as run_evaluation
-    from analysis.models.evaluate import ranking, to_markdown, to_text
+    from analysis.models.training import torch_threads
 
     try:
-        table = run_evaluation(models_dir, dataset, time.perf_counter, family or None)
+        with torch_threads(threads):
+            table = run_evaluation(models_dir, dataset, time.perf_counter, family or None)
     except (ModelLoadError, DatasetError) as exc:
         raise _fail(exc) from None
     out_dir = out_dir or models_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    click.echo(to_text(table))
+    click.echo(to_text(table.drop(columns=["thrust_cover90", "power_cover90", "thrust_width90_n", "power_width90_w",
+                                           "thrust_spearman", "power_spearman"])))
     click.echo("noise = mean cycle-to-cycle std over the used cycles; *_vs_noise = error / noise; "
                "*_truth = error against the simulator's noise-free truth (where the dataset has it)")
+    cov = coverage_table(table)
+    if len(cov):
+        click.echo("\n90 % prediction intervals (conformal; docs/models.md): coverage, mean width, "
+                   "spread-vs-error Spearman (ensembles)")
+        click.echo(to_text(cov))
+    else:
+        click.echo("no model with prediction intervals (retrain with `finbench train` for calibrated intervals)")
     for split in ("test", "holdout"):
         click.echo(f"ranking by thrust error ({split}): {' < '.join(ranking(table, split))}")
     (out_dir / "evaluation.md").write_text(to_markdown(table))
@@ -133,9 +182,9 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
               help=f"Which family predicts the grid: {', '.join(family_names())}.")
 @click.option("--material", "-m", multiple=True, help="Only these materials (default: all with that family).")
 @click.option("--direction", default="forward", show_default=True, type=click.Choice(list(DIRECTIONS)))
-@click.option("--threads", type=int, default=None, help="torch threads (default: torch's own choice).")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
 def interpolate(models_dir: Path, out: Path, family: str, material: tuple[str, ...], direction: str,
-                threads: int | None) -> None:
+                threads: int) -> None:
     """Predict the paper's dense grid (stroke, pitch 0-55 by 1; 0.75-2 Hz by 0.125; offset -22.5..45 by 5.625)."""
     from analysis.models.artifacts import ModelLoadError
     from analysis.models.interpolate import interpolate as run_grid
@@ -144,7 +193,7 @@ def interpolate(models_dir: Path, out: Path, family: str, material: tuple[str, .
 
     t0 = time.perf_counter()
     try:
-        with torch_threads(threads) if threads else nullcontext():
+        with torch_threads(threads):
             table = run_grid(models_dir, family, material or None, DIRECTIONS[direction])
     except ModelLoadError as exc:
         raise _fail(exc) from None

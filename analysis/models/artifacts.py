@@ -1,6 +1,8 @@
 """Model files: weights (torch state_dict, loaded with weights_only=True, never pickled code) plus a checked JSON card.
 
-Layout: MODELS/<material>/<family>.pt and MODELS/<material>/<family>.json.
+Layout: MODELS/<material>/<name>.pt and MODELS/<material>/<name>.json, the name being the family (`dnn`) or, for an
+ensemble, `<family>-ens<N>` (`dnn-ens5`: analysis.models.ensemble). Card format 2 adds `name`, `ensemble`,
+`validity` and `calibration`; format 1 cards (without them) still load: validity unknown, no intervals.
 """
 
 from __future__ import annotations
@@ -15,13 +17,17 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 from analysis.models.base import TARGETS, ForwardNet
+from analysis.models.ensemble import ENSEMBLE_TAG, Ensemble, ensemble_name, parse_name
 from analysis.models.families import build, family_names
 from domain.gait import GAIT_COLUMNS
 
 if TYPE_CHECKING:  # not at run time: loading a model for prediction never imports the dataset reader
     from analysis.models.data import MaterialData
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: card versions this finbench reads: 1 (before validity and calibration) loads with validity 'unknown' and no
+#: prediction intervals (analysis.models.validity, analysis.models.predict)
+READS_VERSIONS = (1, 2)
 CARD_KIND = "finbench.forward_model"
 INPUT_SCHEMA: dict[str, Any] = {
     "version": 1,
@@ -47,16 +53,51 @@ def software_version() -> str:
 
 
 def model_paths(models_dir: Path | str, material: str, family: str) -> tuple[Path, Path]:
-    """(weights, card) paths of one model under MODELS."""
+    """(weights, card) paths of one model under MODELS; `family` is a model name ('dnn', 'dnn-ens5')."""
     base = Path(models_dir) / material / family
     return base.with_suffix(".pt"), base.with_suffix(".json")
 
 
-def find_cards(models_dir: Path | str) -> list[Path]:
-    """Every model card under MODELS of a registered family, sorted by material and the registry's family order."""
+def model_name(card: dict[str, Any]) -> str:
+    """The card's model name: its family, or '<family>-ens<N>' for an ensemble (format 1 cards: the family)."""
+    return str(card.get("name") or ensemble_name(card["family"], (card.get("ensemble") or {}).get("members")))
+
+
+def _sort_key(p: Path) -> tuple[str, int, int] | None:
+    family, members = parse_name(p.stem)
     names = family_names()
-    cards = [p for p in Path(models_dir).glob("*/*.json") if p.stem in names]
-    return sorted(cards, key=lambda p: (p.parent.name, names.index(p.stem)))
+    if family not in names or members == 0:
+        return None
+    return p.parent.name, names.index(family), members or 0
+
+
+def find_cards(models_dir: Path | str) -> list[Path]:
+    """Every model card under MODELS of a registered family (single models and ensembles), sorted by material, the
+    registry's family order, then single model before ensembles (by member count)."""
+    keyed = [(k, p) for p in Path(models_dir).glob("*/*.json") if (k := _sort_key(p)) is not None]
+    return [p for _, p in sorted(keyed)]
+
+
+def resolve_name(models_dir: Path | str, material: str, name: str) -> str:
+    """The model name to load for `name` under MODELS/<material>: 'dnn-ens5' as is; 'dnn-ens' the dnn ensemble
+    with the most members; 'dnn' the single model when there is one, else the dnn ensemble with the most members
+    (docs/models.md, "Ensembles"). An unknown family is UnknownFamilyError; nothing found returns `name` (the
+    loader then says "card not found")."""
+    from analysis.models.families import get_family
+
+    family, members = parse_name(name)
+    get_family(family)
+    if members:
+        return name
+    folder = Path(models_dir) / material
+    if members is None and (folder / f"{name}.json").exists():
+        return name
+    ens = []
+    for p in folder.glob(f"{family}{ENSEMBLE_TAG}*.json"):
+        base, n = parse_name(p.stem)
+        if base == family and n:
+            ens.append((n, p.stem))
+    return max(ens)[1] if ens else name
 
 
 def _sha256(path: Path) -> str:
@@ -72,13 +113,19 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def make_card(model: ForwardNet, data: MaterialData, report: dict[str, Any], weights_name: str,
+def _name(model: ForwardNet | Ensemble) -> str:
+    return ensemble_name(model.family, len(model) if isinstance(model, Ensemble) else None)
+
+
+def make_card(model: ForwardNet | Ensemble, data: MaterialData, report: dict[str, Any], weights_name: str,
               weights_sha256: str) -> dict[str, Any]:
-    """The JSON card of a trained model."""
+    """The JSON card of a trained model (a single model or an ensemble)."""
     return {
         "kind": CARD_KIND,
         "format_version": FORMAT_VERSION,
+        "name": _name(model),
         "family": model.family,
+        "ensemble": report.get("ensemble"),
         "material": data.material,
         "input_schema": INPUT_SCHEMA,
         "architecture": model.architecture(),
@@ -93,16 +140,18 @@ def make_card(model: ForwardNet, data: MaterialData, report: dict[str, Any], wei
         "split": report["split"],
         "training": {**report["settings"], "device": report["device"], **report["fit"]},
         "metrics": report["metrics"],
+        "validity": report.get("validity"),
+        "calibration": report.get("calibration"),
         "software_version": software_version(),
         "torch_version": torch.__version__,
         "weights": {"file": weights_name, "sha256": weights_sha256},
     }
 
 
-def save_model(model: ForwardNet, data: MaterialData, report: dict[str, Any], models_dir: Path | str,
+def save_model(model: ForwardNet | Ensemble, data: MaterialData, report: dict[str, Any], models_dir: Path | str,
                overwrite: bool = False) -> Path:
     """Write the weights and the card (atomically, weights first); returns the card path."""
-    weights, card_path = model_paths(models_dir, data.material, model.family)
+    weights, card_path = model_paths(models_dir, data.material, _name(model))
     if not overwrite and (weights.exists() or card_path.exists()):
         raise FileExistsError(f"{card_path}: a model is already there; pass --force to replace it")
     weights.parent.mkdir(parents=True, exist_ok=True)
@@ -128,9 +177,9 @@ def read_card(path: Path | str) -> dict[str, Any]:
         raise ModelLoadError(f"{card_path}: not a model card ({exc}); {fix}") from None
     if not isinstance(card, dict) or card.get("kind") != CARD_KIND:
         raise ModelLoadError(f"{card_path}: not a finbench forward-model card; {fix}")
-    if card.get("format_version") != FORMAT_VERSION:
+    if card.get("format_version") not in READS_VERSIONS:
         raise ModelLoadError(f"{card_path}: model format version {card.get('format_version')!r}, this finbench "
-                             f"({software_version()}) reads version {FORMAT_VERSION}; {fix}")
+                             f"({software_version()}) reads versions {', '.join(map(str, READS_VERSIONS))}; {fix}")
     if card.get("family") not in family_names():
         raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r} (this finbench knows "
                              f"{', '.join(family_names())}); {fix}")
@@ -138,8 +187,9 @@ def read_card(path: Path | str) -> dict[str, Any]:
     return card
 
 
-def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNet, dict[str, Any]]:
-    """Load a model (eval mode, CPU) after checking its card: material (if given), input schema, weights checksum."""
+def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNet | Ensemble, dict[str, Any]]:
+    """Load a model (eval mode, CPU) after checking its card: material (if given), input schema, weights checksum.
+    An ensemble card (`ensemble.members`) rebuilds that many members of its family."""
     card = read_card(path)
     card_path = Path(card["_path"])
     if material is not None and card.get("material") != material:
@@ -156,7 +206,12 @@ def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNe
                              f"restore the file or re-train with `finbench train`")
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)
-        model = build(card["family"], **card.get("architecture", {}))
+        members = int((card.get("ensemble") or {}).get("members") or 0)
+        if members:
+            model: ForwardNet | Ensemble = Ensemble([build(card["family"], **card.get("architecture", {}))
+                                                     for _ in range(members)])
+        else:
+            model = build(card["family"], **card.get("architecture", {}))
         model.load_state_dict(state, strict=True)
     except Exception as exc:  # any unreadable or mismatched weights is one clear error
         raise ModelLoadError(f"{weights}: weights do not load into a {card['family']} model ({exc}); "

@@ -30,18 +30,30 @@ def dataset_checksum(root: Path) -> str:
             from None
 
 
+#: how the prediction intervals are calibrated (docs/models.md, "Prediction intervals"): 'planes', cross-conformal
+#: over leave-one-plane-out folds (plane_folds: the model trains on every training gait, K more fits score the
+#: planes, like the paper's holdout); 'random', split conformal on a random calibration split of the pool (not
+#: trained on); 'none', no intervals
+CAL_SCHEMES = ("planes", "random", "none")
+
+
+#: an input takes part in the leave-one-plane-out folds when it has at least this many trained levels
+FOLD_MIN_LEVELS = 4
+
+
 @dataclass(frozen=True)
 class Split:
-    """Boolean masks over a material's gaits: holdout (paper), test (random), validation and training."""
+    """Boolean masks over a material's gaits: holdout (paper), test (random), validation, calibration, training."""
 
     holdout: np.ndarray
     test: np.ndarray
     val: np.ndarray
     train: np.ndarray
+    cal: np.ndarray
 
     def counts(self) -> dict[str, int]:
         """Number of gaits in each part."""
-        return {k: int(getattr(self, k).sum()) for k in ("holdout", "test", "val", "train")}
+        return {k: int(getattr(self, k).sum()) for k in ("holdout", "test", "val", "cal", "train")}
 
 
 @dataclass
@@ -94,8 +106,16 @@ class MaterialData:
         return arr[order]
 
     def split(self, holdout: bool = True, test_fraction: float = 0.15, val_fraction: float = 0.15,
-              split_seed: int = 0) -> Split:
-        """Holdout (paper, if `holdout`), then a random test and validation split of the rest (seeded, by gait_id)."""
+              split_seed: int = 0, cal_fraction: float = 0.0, cal_scheme: str = "random") -> Split:
+        """Holdout (paper, if `holdout`), then a random test and validation split of the rest (seeded, by gait_id),
+        then a calibration split (`cal_fraction` of the same pool, drawn by `cal_scheme`); the rest trains.
+
+        Test and validation do not depend on the calibration split (the same gaits for any `cal_fraction`); with
+        `cal_fraction` 0 the split is the one of cards without calibration. The 'planes' scheme keeps no calibration
+        split (its folds come from the training gaits, `plane_folds`), so `cal_fraction` is ignored there.
+        """
+        if cal_scheme not in CAL_SCHEMES:
+            raise ValueError(f"unknown calibration scheme {cal_scheme!r}; known: {', '.join(CAL_SCHEMES)}")
         g = self.gaits
         held = in_holdout(g.frequency_hz, g.stroke_amplitude_deg, g.pitch_amplitude_deg, g.stroke_pitch_offset_deg)
         held = held if holdout else np.zeros(len(g), bool)
@@ -104,10 +124,39 @@ class MaterialData:
         perm = np.random.default_rng(split_seed).permutation(pool)
         n_test = int(round(test_fraction * len(perm)))
         n_val = int(round(val_fraction * len(perm)))
-        masks = [np.zeros(len(g), bool) for _ in range(3)]
-        for mask, idx in zip(masks, (perm[:n_test], perm[n_test:n_test + n_val], perm[n_test + n_val:]), strict=True):
+        n_cal = int(round(cal_fraction * len(perm))) if cal_scheme == "random" else 0
+        rest = perm[n_test + n_val:]
+        cal_idx = rest[:n_cal]
+        masks = [np.zeros(len(g), bool) for _ in range(4)]
+        for mask, idx in zip(masks, (perm[:n_test], perm[n_test:n_test + n_val], rest, cal_idx), strict=True):
             mask[idx] = True
+        masks[2] &= ~masks[3]
         return Split(held, *masks)
+
+    def plane_folds(self, split: Split, seed: int = 0) -> list[tuple[tuple[str, float], np.ndarray]]:
+        """Leave-one-plane-out calibration folds, drawn like the paper's holdout: for each continuous input with at
+        least FOLD_MIN_LEVELS trained levels, the interior level (not its smallest or largest) whose removal leaves
+        the smallest gap between its neighbours (box-normalised; ties broken by `seed`), and the mask of the
+        training gaits on that plane. A model fitted without a fold's gaits interpolates across the missing plane
+        there, as the final model does at a holdout gait. The smallest gap keeps the folds as close to the
+        holdout's gaps as the trained grid allows (removing a level of the coarser trained grid always leaves a
+        wider gap than the holdout's); the level count keeps at least three levels in the fold's model, as the final
+        model has (the paper's offsets: -22.5, 22.5 and 45 trained, so no offset fold: one without 22.5 would
+        extrapolate a curve from two levels, far harder than any holdout gait)."""
+        from domain.tables import LOWER, UPPER
+
+        rng = np.random.default_rng([seed, 16])
+        folds = []
+        for j, col in enumerate(GAIT_COLUMNS[:4]):
+            v = self.gaits[col].to_numpy(np.float64)
+            levels = np.unique(np.round(v[split.train], 6))
+            if len(levels) < FOLD_MIN_LEVELS:
+                continue
+            gaps = (levels[2:] - levels[:-2]) / (UPPER[j] - LOWER[j])  # the gap left by removing levels[1:-1]
+            best = np.flatnonzero(np.isclose(gaps, gaps.min(), rtol=1e-6, atol=1e-9))
+            level = float(levels[1:-1][best[rng.integers(len(best))]])
+            folds.append(((col, level), split.train & np.isclose(v, level, rtol=0.0, atol=1e-6)))
+        return folds
 
 
 def _read_gaits(root: Path) -> pd.DataFrame:

@@ -1,8 +1,10 @@
 """The paper's model table: average error (N, W) and runtime per family and material on the test split and the holdout,
-with the noise floor (cycle-to-cycle standard deviation over the used cycles) beside every error."""
+with the noise floor (cycle-to-cycle standard deviation over the used cycles) beside every error, and the calibrated
+90 % intervals' coverage, mean width and (ensembles) the spread-vs-error rank correlation."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -11,15 +13,40 @@ import numpy as np
 import pandas as pd
 
 from analysis.dataset import DatasetError
-from analysis.models.artifacts import find_cards, load_model
+from analysis.models.artifacts import find_cards, load_model, model_name
 from analysis.models.data import MaterialData, load_material
 from analysis.models.predict import ForwardModel
 from analysis.models.training import torch_threads
 
 SPLITS = ("test", "holdout")
+#: interval columns (NaN for a model without a calibration; the Spearman ones for ensembles only)
+INTERVAL_COLUMNS = ("thrust_cover90", "power_cover90", "thrust_width90_n", "power_width90_w", "thrust_spearman",
+                    "power_spearman")
 COLUMNS = ("material", "family", "split", "gaits", "thrust_mae_n", "thrust_noise_n", "thrust_vs_noise",
            "power_mae_w", "power_noise_w", "power_vs_noise", "thrust_mae_truth_n", "power_mae_truth_w",
-           "latency_1_us", "batch_gaits_per_s", "note")
+           *INTERVAL_COLUMNS, "latency_1_us", "batch_gaits_per_s", "note")
+
+
+def interval_metrics(model: ForwardModel, x: np.ndarray, y: np.ndarray, level: float = 0.9) -> dict[str, float]:
+    """Coverage of the `level` intervals, their mean width and (ensembles) the Spearman rank correlation between
+    the spread and the absolute error, per target, on gaits x (N, 5) with measured y (N, 2); NaN where undefined."""
+    from scipy.stats import spearmanr
+
+    out = dict.fromkeys(INTERVAL_COLUMNS, float("nan"))
+    if model.calibration is None or len(x) == 0:
+        return out
+    xf = np.ascontiguousarray(x, dtype=np.float32)
+    lo, hi = model.interval(xf, level)
+    mu, spread = model.predict_spread(xf)
+    cover = ((y >= lo) & (y <= hi)).mean(axis=0)
+    width = (hi - lo).astype(np.float64).mean(axis=0)
+    err = np.abs(y - mu)
+    for k, t in enumerate(("thrust", "power")):
+        out[f"{t}_cover90"] = float(cover[k])
+        out[f"{t}_width90_{'n' if t == 'thrust' else 'w'}"] = float(width[k])
+        if model.members > 1 and len(x) > 2:
+            out[f"{t}_spearman"] = float(spearmanr(spread[:, k], err[:, k]).statistic)
+    return out
 
 
 def runtime(model: ForwardModel, x: np.ndarray, clock: Callable[[], float], reps: int = 50) -> tuple[float, float]:
@@ -44,7 +71,8 @@ def runtime(model: ForwardModel, x: np.ndarray, clock: Callable[[], float], reps
 
 def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: Callable[[], float]) -> list[dict]:
     t = card["training"]
-    split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"])
+    split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"],
+                       t.get("cal_fraction", 0.0), t.get("cal_scheme", "random"))
     held = data.split(True, t["test_fraction"], t["val_fraction"], t["split_seed"]).holdout
     same = card["dataset"]["checksum_sha256"] == data.checksum
     pred = model.predict(data.x.astype(np.float32)).astype(np.float64)
@@ -59,13 +87,16 @@ def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: 
         note = [] if same else ["dataset differs from the training dataset"]
         if name == "holdout" and not t["holdout"]:
             note.append("holdout was in training")
+        if model.calibration is None:
+            note.append("no intervals (retrain)")
         e, noise = err[m].mean(axis=0), data.noise[m].mean(axis=0)
         rows.append({
-            "material": data.material, "family": card["family"], "split": name, "gaits": int(m.sum()),
+            "material": data.material, "family": model.name, "split": name, "gaits": int(m.sum()),
             "thrust_mae_n": e[0], "thrust_noise_n": noise[0], "thrust_vs_noise": e[0] / noise[0],
             "power_mae_w": e[1], "power_noise_w": noise[1], "power_vs_noise": e[1] / noise[1],
             "thrust_mae_truth_n": truth[m, 0].mean() if truth is not None else np.nan,
             "power_mae_truth_w": truth[m, 1].mean() if truth is not None else np.nan,
+            **interval_metrics(model, data.x[m], data.y[m]),
             "latency_1_us": lat, "batch_gaits_per_s": thr, "note": "; ".join(note),
         })
     return rows
@@ -81,7 +112,7 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
     cache: dict[str, MaterialData] = {}
     for path in cards:
         net, card = load_model(path)
-        if families and card["family"] not in families:
+        if families and card["family"] not in families and model_name(card) not in families:
             continue
         material = card["material"]
         if material not in cache:
@@ -89,7 +120,10 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
                 cache[material] = load_material(dataset_dir, material)
             except DatasetError:
                 continue
-        rows += _rows(ForwardModel(net, card), card, cache[material], clock)
+        with warnings.catch_warnings():  # a format-1 card: the table's note says it (no intervals)
+            warnings.simplefilter("ignore")
+            fm = ForwardModel(net, card)
+        rows += _rows(fm, card, cache[material], clock)
     if not rows:
         raise DatasetError(f"{dataset_dir}: holds none of the materials of the models under {models_dir}")
     return pd.DataFrame(rows, columns=list(COLUMNS))
@@ -108,6 +142,10 @@ def _fmt(v: Any, col: str) -> str:
         return f"{v:.0f}"
     if col.endswith("_vs_noise"):
         return f"{v:.2f}x"
+    if col.endswith("_cover90"):
+        return f"{100 * v:.1f}%"
+    if col.endswith("_spearman"):
+        return f"{v:.2f}"
     return f"{v:.4f}"
 
 
@@ -134,4 +172,11 @@ def ranking(table: pd.DataFrame, split: str = "holdout") -> list[str]:
     return list(sub.groupby("family")["thrust_mae_n"].mean().sort_values().index)
 
 
-__all__ = ["evaluate", "ranking", "runtime", "to_markdown", "to_text"]
+def coverage_table(table: pd.DataFrame) -> pd.DataFrame:
+    """The interval columns of an evaluation table (material, model, split, coverage, width, Spearman), for the rows
+    of calibrated models."""
+    cols = ["material", "family", "split", "gaits", *INTERVAL_COLUMNS]
+    return table.loc[table.thrust_cover90.notna(), cols].reset_index(drop=True)
+
+
+__all__ = ["coverage_table", "evaluate", "interval_metrics", "ranking", "runtime", "to_markdown", "to_text"]

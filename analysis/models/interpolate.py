@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.fom import figure_of_merit, tip_speed
-from analysis.models.artifacts import ModelLoadError, find_cards
+from analysis.models.artifacts import ModelLoadError, find_cards, resolve_name
 from analysis.models.predict import ForwardModel, gaits_array
 from domain.tables import dense_grid
 
@@ -32,8 +32,10 @@ def predict_grid(model: ForwardModel, directions: tuple[int, ...] = (0,)) -> pd.
 
 def interpolate(models_dir: Path | str, family: str = "lstm", materials: tuple[str, ...] | None = None,
                 directions: tuple[int, ...] = (0,)) -> pd.DataFrame:
-    """The grid for every material under MODELS (or those named) with `family`'s model."""
-    cards = [p for p in find_cards(models_dir) if p.stem == family and (not materials or p.parent.name in materials)]
+    """The grid for every material under MODELS (or those named) with `family`'s model (a model name: 'dnn' finds a
+    dnn ensemble where there is no single dnn, as ForwardModel.load does)."""
+    cards = [p for p in find_cards(models_dir) if (not materials or p.parent.name in materials)
+             and p.stem == resolve_name(models_dir, p.parent.name, family)]
     if not cards:
         raise ModelLoadError(f"{models_dir}: no {family} model{' for ' + ', '.join(materials) if materials else ''}; "
                              f"train one with `finbench train DATASET --family {family}`")

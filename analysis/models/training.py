@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -13,8 +14,11 @@ import torch
 from tqdm import tqdm
 
 from analysis.models.base import ForwardNet
+from analysis.models.calibration import fit_calibration
 from analysis.models.data import MaterialData, Split
+from analysis.models.ensemble import Ensemble
 from analysis.models.families import Family, get_family
+from analysis.models.validity import build_validity
 
 # the per-family defaults (max epochs, learning rate) are the registry rows' (analysis.models.families); early
 # stopping usually ends training well before max_epochs
@@ -37,6 +41,11 @@ class TrainSettings:
     test_fraction: float = 0.15
     val_fraction: float = 0.15
     split_seed: int = 0
+    #: how the prediction intervals are calibrated (docs/models.md, analysis.models.data.CAL_SCHEMES): 'planes'
+    #: (leave-one-plane-out folds of the training gaits, one more fit per fold; the model trains on all of them) or
+    #: 'random' (a calibration split of cal_fraction of the non-holdout gaits, not trained on); 'none': no intervals
+    cal_scheme: str = "planes"
+    cal_fraction: float = 0.15
     architecture: dict[str, Any] = field(default_factory=dict)
 
     def resolved(self, family: str) -> TrainSettings:
@@ -86,7 +95,7 @@ def resample_histories(h: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
-def mae(model: ForwardNet, x: np.ndarray, y: np.ndarray) -> dict[str, float]:
+def mae(model: ForwardNet | Ensemble, x: np.ndarray, y: np.ndarray) -> dict[str, float]:
     """Mean absolute error in physical units (thrust N, power W) of `model` on (x, y)."""
     if len(x) == 0:
         return {"thrust_mae_n": float("nan"), "power_mae_w": float("nan"), "n": 0}
@@ -150,28 +159,134 @@ def _fit_network(model: ForwardNet, row: Family, data: MaterialData, split: Spli
     return {"epochs_run": epoch + 1, "best_epoch": best[1], "best_val_mse_normalised": best[0]}
 
 
+def _split(data: MaterialData, s: TrainSettings) -> Split:
+    return data.split(s.holdout, s.test_fraction, s.val_fraction, s.split_seed, s.cal_fraction, s.cal_scheme)
+
+
+def _fit_one(data: MaterialData, row: Family, s: TrainSettings, split: Split, dev: torch.device,
+             progress: bool) -> tuple[ForwardNet, dict[str, Any], torch.device]:
+    """One model of `row` fitted on split.train (seeded by s.seed); on CPU, eval mode."""
+    torch.manual_seed(s.seed)
+    model = row.build(**s.architecture)
+    x, y = data.x, data.y
+    model.set_normalisation(x[split.train], y[split.train])
+    if row.closed_form:
+        info: dict[str, Any] = model.fit(x[split.train], y[split.train], x[split.val], y[split.val])  # type: ignore[operator]
+        dev = torch.device("cpu")
+    else:
+        info = _fit_network(model, row, data, split, s, dev, progress)
+    return model.to("cpu").eval(), info, dev
+
+
+def _fit(data: MaterialData, row: Family, s: TrainSettings, split: Split, members: int,
+         progress: bool) -> tuple[ForwardNet | Ensemble, list[dict[str, Any]], torch.device]:
+    """A single model (`members` 0) or an Ensemble of `members` with seeds s.seed.., fitted on split.train."""
+    dev = pick_device(s.device)
+    if not members:
+        model, info, dev = _fit_one(data, row, s, split, dev, progress)
+        return model, [info], dev
+    nets, fits = [], []
+    for i in range(members):
+        si = copy.deepcopy(s)
+        si.seed = s.seed + i
+        net, info, dev = _fit_one(data, row, si, split, pick_device(s.device), progress)
+        nets.append(net)
+        fits.append({"seed": si.seed, **info})
+    return Ensemble(nets).eval(), fits, dev
+
+
+def _mean_spread(model: ForwardNet | Ensemble, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Predictions (n, 2) and, for an ensemble, the spread (population std across members)."""
+    xt = torch.as_tensor(x, dtype=torch.float32)
+    with torch.inference_mode():
+        if isinstance(model, Ensemble):
+            per = model.members_forward(xt).double()
+            return per.mean(dim=0).numpy(), per.std(dim=0, correction=0).numpy()
+        return model(xt).double().numpy(), None
+
+
+def _calibrate(model: ForwardNet | Ensemble, data: MaterialData, row: Family, s: TrainSettings, split: Split,
+               members: int, progress: bool) -> dict[str, Any] | None:
+    """The calibration section (analysis.models.calibration) by s.cal_scheme; None for 'none' or nothing to score.
+
+    'random': the trained model scored on the calibration split. 'planes': for each leave-one-plane-out fold
+    (MaterialData.plane_folds) the same kind of model (same seeds, same settings) fitted without the fold's gaits
+    scores them; the scores of every fold are pooled (cross-conformal)."""
+    x, y = data.x, data.y
+    base = {"split": s.cal_scheme, "split_seed": s.split_seed}
+    if s.cal_scheme == "random":
+        if not split.cal.any():
+            return None
+        mu, spread = _mean_spread(model, x[split.cal])
+        return fit_calibration(y[split.cal], mu, spread, {
+            **base, "fraction": s.cal_fraction,
+            "note": "split conformal: the calibration split's gaits, not trained on, not used for early stopping"})
+    if s.cal_scheme != "planes":
+        return None
+    folds = data.plane_folds(split, s.split_seed)
+    if not folds:
+        return None
+    ys, mus, spreads, described = [], [], [], []
+    for (col, level), mask in folds:
+        fold_model, _, _ = _fit(data, row, s, dataclasses.replace(split, train=split.train & ~mask), members,
+                                progress)
+        mu, spread = _mean_spread(fold_model, x[mask])
+        ys.append(y[mask])
+        mus.append(mu)
+        spreads.append(spread)
+        described.append({"input": col, "level": level, "gaits": int(mask.sum())})
+    spread_all = None if spreads[0] is None else np.concatenate(spreads)
+    return fit_calibration(np.concatenate(ys), np.concatenate(mus), spread_all, {
+        **base, "folds": described,
+        "note": "cross-conformal over leave-one-plane-out folds: each fold's gaits scored by a model of the same "
+                "settings fitted without them (the final model trains on every training gait)"})
+
+
+def _finish(model: ForwardNet | Ensemble, data: MaterialData, s: TrainSettings, split: Split, dev: torch.device,
+            info: dict[str, Any], calibration: dict[str, Any] | None) -> dict[str, Any]:
+    """The training report: settings, split counts, device, fit, metrics, validity domain and calibration."""
+    x, y = data.x, data.y
+    parts = ("train", "val", "test", "holdout", "cal") if split.cal.any() else ("train", "val", "test", "holdout")
+    metrics = {k: mae(model, x[getattr(split, k)], y[getattr(split, k)]) for k in parts}
+    return {"settings": s.as_dict(), "split": split.counts(), "device": str(dev), "fit": info, "metrics": metrics,
+            "validity": build_validity(x[split.train]), "calibration": calibration}
+
+
 def train(data: MaterialData, family: str, settings: TrainSettings | None = None,
           progress: bool = True) -> tuple[ForwardNet, dict[str, Any]]:
     """Train `family` on `data`'s training split; returns the model (on CPU, eval mode) and a training report.
 
-    The report holds the resolved settings, the split counts, the device and the metrics on every split.
+    The report holds the resolved settings, the split counts, the device, the metrics on every split, the validity
+    domain (analysis.models.validity) and the calibration of its prediction intervals (absolute residuals,
+    `_calibrate`; None with cal_scheme 'none').
     """
     row = get_family(family)
     s = (settings or TrainSettings()).resolved(family)
-    split = data.split(s.holdout, s.test_fraction, s.val_fraction, s.split_seed)
-    dev = pick_device(s.device)
+    split = _split(data, s)
     with torch_threads(s.threads):
-        torch.manual_seed(s.seed)
-        model = row.build(**s.architecture)
-        x, y = data.x, data.y
-        model.set_normalisation(x[split.train], y[split.train])
-        if row.closed_form:
-            info: dict[str, Any] = model.fit(x[split.train], y[split.train], x[split.val], y[split.val])  # type: ignore[operator]
-            dev = torch.device("cpu")
-        else:
-            info = _fit_network(model, row, data, split, s, dev, progress)
-        model.to("cpu").eval()
-        metrics = {k: mae(model, x[getattr(split, k)], y[getattr(split, k)])
-                   for k in ("train", "val", "test", "holdout")}
-    report = {"settings": s.as_dict(), "split": split.counts(), "device": str(dev), "fit": info, "metrics": metrics}
-    return model, report
+        model, infos, dev = _fit(data, row, s, split, 0, progress)
+        calibration = _calibrate(model, data, row, s, split, 0, progress)
+        report = _finish(model, data, s, split, dev, infos[0], calibration)
+    return model, report  # type: ignore[return-value]
+
+
+def train_ensemble(data: MaterialData, family: str, members: int = 5, settings: TrainSettings | None = None,
+                   progress: bool = True) -> tuple[Ensemble, dict[str, Any]]:
+    """`members` models of `family` with seeds seed..seed+members-1 on the same split; returns the Ensemble and a
+    report as `train`'s (metrics of the members' mean, calibration on normalised residuals |y - mean| / spread),
+    plus `ensemble` (members, seeds) and each member's fit under fit['members']."""
+    row = get_family(family)
+    if members < 2:
+        raise ValueError(f"an ensemble needs at least 2 members, got {members}")
+    if row.closed_form:
+        raise ValueError(f"{family} is fitted in closed form: its members would be identical; ensembles take a "
+                         f"trained (neural) family")
+    s = (settings or TrainSettings()).resolved(family)
+    split = _split(data, s)
+    with torch_threads(s.threads):
+        ens, fits, dev = _fit(data, row, s, split, members, progress)
+        calibration = _calibrate(ens, data, row, s, split, members, progress)
+        report = _finish(ens, data, s, split, dev, {"members": fits}, calibration)
+    report["ensemble"] = {"members": members, "seeds": [f["seed"] for f in fits],
+                          "spread": "population standard deviation across the members (ddof 0)"}
+    return ens, report  # type: ignore[return-value]

@@ -2,8 +2,12 @@
 
 The tip speed of Eq. fom4 needs the *measured* stroke amplitude, which a model does not predict: it is interpolated
 from the dataset's measured amplitudes (linearly over commanded stroke x pitch, and between the dataset's
-frequencies; frequencies outside the dataset's range take the nearest measured one). The commanded-amplitude figure
-of merit is kept beside it.
+frequencies; frequencies outside the dataset's range take the nearest measured one; outside the convex hull of the
+measured gaits it is left undefined, never filled from the nearest gait). The commanded-amplitude figure of merit
+is kept beside it.
+
+Model predictions outside the model's validity domain (its card's trained directions, ranges and distance to data,
+analysis.models.validity) are masked: `inside` False, thrust and power NaN, so the contours leave them blank.
 """
 
 from __future__ import annotations
@@ -45,16 +49,16 @@ def slice_gaits(points: list[tuple[float, float]]) -> pd.DataFrame:
 
 
 def _measured_at(table: pd.DataFrame, stroke: np.ndarray, pitch: np.ndarray) -> np.ndarray:
-    """Measured stroke amplitude of one frequency's gaits interpolated to (stroke, pitch); nearest outside the hull."""
+    """Measured stroke amplitude of one frequency's gaits interpolated to (stroke, pitch); NaN outside their convex
+    hull (no nearest-neighbour fill: it drew rectangular blocks where the data stops)."""
     pts = table[["stroke_amplitude_deg", "pitch_amplitude_deg"]].to_numpy(float)
     vals = table["measured_stroke_amplitude_deg"].to_numpy(float)
     xi = np.column_stack([stroke, pitch])
-    near = griddata(pts, vals, xi, method="nearest")
     try:
-        lin = griddata(pts, vals, xi, method="linear")
+        return np.asarray(griddata(pts, vals, xi, method="linear"), float)
     except Exception:  # a degenerate set of points (one stroke or one pitch value): Qhull cannot triangulate
-        return near
-    return np.where(np.isnan(lin), near, lin)
+        exact = pd.Series(vals, index=pd.MultiIndex.from_arrays(pts.T)).groupby(level=[0, 1]).mean()
+        return exact.reindex(pd.MultiIndex.from_arrays(xi.T)).to_numpy(float)  # only where measured
 
 
 def measured_stroke_estimate(grid: pd.DataFrame, gaits: pd.DataFrame) -> np.ndarray:
@@ -76,7 +80,7 @@ def measured_stroke_estimate(grid: pd.DataFrame, gaits: pd.DataFrame) -> np.ndar
             m_lo = _measured_at(per[per.frequency_hz == lo], s, p)
             w = 0.0 if hi == lo else (fc - lo) / (hi - lo)
             m = m_lo if w == 0.0 else (1 - w) * m_lo + w * _measured_at(per[per.frequency_hz == hi], s, p)
-            out[grid.index.get_indexer(rows)] = np.maximum(m, 0.0)
+            out[grid.index.get_indexer(rows)] = np.where(np.isnan(m), np.nan, np.maximum(m, 0.0))
     return out
 
 
@@ -94,16 +98,42 @@ def add_grid_fom(grid: pd.DataFrame, gaits: pd.DataFrame, r_tip_m: float) -> pd.
 
 
 def predict_slices(models: Path, family: str, materials: list[str], points: list[tuple[float, float]]) -> pd.DataFrame:
-    """Predict the dense slices for each material with MODELS/<material>/<family> (analysis.models.predict)."""
+    """Predict the dense slices for each material with MODELS/<material>/<family> (analysis.models.predict), masked
+    outside the model's validity domain (`inside`; thrust and power NaN there)."""
     from analysis.models.predict import ForwardModel, gaits_array
 
     base = slice_gaits(points)
     frames = []
     for m in materials:
         model = ForwardModel.load(models, material=m, family=family)
-        pred = model.predict(gaits_array(base)).astype(np.float64)
-        frames.append(base.assign(material=m, family=family, thrust_n=pred[:, 0], power_w=pred[:, 1]))
+        x = gaits_array(base)
+        pred = model.predict(x).astype(np.float64)
+        frames.append(mask_outside(base.assign(material=m, family=family, thrust_n=pred[:, 0], power_w=pred[:, 1]),
+                                   model.validity))
     return pd.concat(frames, ignore_index=True)
+
+
+def mask_outside(grid: pd.DataFrame, validity) -> pd.DataFrame:
+    """`inside` = the gait lies in the validity domain (analysis.models.validity.Validity); thrust and power NaN
+    where it does not (an unknown domain, from a format-1 card, masks nothing)."""
+    from analysis.models.predict import gaits_array
+
+    inside = np.asarray(validity.inside(gaits_array(grid)), bool)
+    out = grid.assign(inside=inside)
+    out.loc[~inside, ["thrust_n", "power_w"]] = np.nan
+    return out
+
+
+def mask_grid(grid: pd.DataFrame, models: Path, family: str) -> pd.DataFrame:
+    """A grid read from a file, masked per material with the validity domain of MODELS/<material>/<family>."""
+    from analysis.models.artifacts import model_paths, read_card, resolve_name
+    from analysis.models.validity import Validity
+
+    parts = []
+    for m, g in grid.groupby("material", sort=False):
+        card = read_card(model_paths(models, str(m), resolve_name(models, str(m), family))[1])
+        parts.append(mask_outside(g, Validity.from_card(card)))
+    return pd.concat(parts, ignore_index=True) if parts else grid.assign(inside=np.zeros(0, bool))
 
 
 def read_grid_slices(path: Path, materials: list[str], points: list[tuple[float, float]]) -> pd.DataFrame:

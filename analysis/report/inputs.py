@@ -52,6 +52,10 @@ class ReportInputs:
     cards: list[dict[str, Any]] = field(default_factory=list)
     models: Path | None = None
     family: str | None = None
+    #: measured vs predicted per gait of the test split and holdout, with the 90 % interval (analysis.report.models)
+    parity: pd.DataFrame | None = None
+    #: one line per contour model: its validity domain (or why it has none)
+    domain_notes: list[str] = field(default_factory=list)
 
     @property
     def materials(self) -> list[str]:
