@@ -76,7 +76,7 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
     fwd, mats, notes = inp.forward, inp.materials, []
     sources = [("measured", figures.measured_source(fwd), None)]
     if inp.grid is not None:
-        sources.append(("model", figures.grid_source(inp.grid, inp.family or "?"), inp.grid))
+        sources.append(("model", figures.grid_source(inp.grid, inp.family or "?", fwd), inp.grid))
     sections = []
     for name, src, grid in sources:
         if grid is None:
@@ -108,7 +108,13 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
         if grid is not None:
             text.append("Model contours: thrust and power predicted for every 1° of stroke and pitch; v for the "
                         "figure of merit from the measured stroke amplitude interpolated from the dataset "
-                        "(analysis.report.grid; frequencies outside the dataset's take the nearest measured one).")
+                        "(analysis.report.grid; frequencies outside the dataset's take the nearest measured one; "
+                        "outside the measured gaits' hull it is undefined and the figure of merit blank).")
+            text.append("Blank regions are outside the model's validity domain (its card: the directions and "
+                        "input ranges it was trained on and the distance to the nearest training gait, "
+                        "docs/models.md): the model is not drawn where it never saw data. White dots: the "
+                        "measured gaits of that slice.")
+            text += inp.domain_notes
             fs = sorted(fwd.frequency_hz.unique())
             os_ = sorted(fwd.stroke_pitch_offset_deg.unique())
             text.append(f"The dataset holds frequencies {', '.join(f'{x:g}' for x in fs)} Hz and offsets "
@@ -140,10 +146,27 @@ def _sections(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> 
                 [("", tables.flag_counts(inp.gaits))], []),
     ]
     if inp.evaluation is not None:
-        out.append(Section("Forward models", ["Errors on the test split and the paper's holdout, the noise floor "
-                                              "beside each (finbench evaluate, docs/models.md)."],
-                           [("Model table", tables.evaluation_view(inp.evaluation)),
-                            ("Model cards", tables.card_summary(inp.cards, inp.checksum))], []))
+        model_tables = [("Model table", tables.evaluation_view(inp.evaluation))]
+        coverage = tables.coverage_view(inp.evaluation)
+        text = ["Errors on the test split and the paper's holdout, the noise floor beside each (finbench evaluate, "
+                "docs/models.md)."]
+        if len(coverage):
+            model_tables.append(("Prediction intervals (90 %, conformal)", coverage))
+            text.append("Prediction intervals: conformal, calibrated on gaits the models did not train on "
+                        "(by default leave-one-plane-out folds drawn like the paper's holdout, docs/models.md); "
+                        "'cover' is the share of gaits whose measured value lies inside the model's 90 % interval "
+                        "(target 90 %), 'width' the mean interval width, 'rho' the Spearman rank correlation "
+                        "between an ensemble's spread and its error (higher: the spread tells good predictions "
+                        "from poor ones).")
+        model_tables.append(("Model cards", tables.card_summary(inp.cards, inp.checksum)))
+        figs = []
+        if inp.parity is not None and len(inp.parity):
+            tick("parity plot")
+            mats = [m for m in inp.materials if m in set(inp.parity.material)]
+            figs.append((f"Parity: {inp.family} against the measured gaits (test split and holdout)",
+                         figures.save(figures.parity(inp.parity, mats, inp.evaluation[
+                             inp.evaluation.family.isin(set(inp.parity.model))]), fig_dir / "model_parity.png")))
+        out.append(Section("Forward models", text, model_tables, figs))
     return out, found
 
 

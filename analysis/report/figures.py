@@ -1,4 +1,6 @@
-"""The report's contour figures (matplotlib, Agg): thrust, power and figure of merit over stroke x pitch, per fin."""
+"""The report's figures (matplotlib, Agg): thrust, power and figure of merit over stroke x pitch, per fin (model
+contours blank outside the model's validity domain, the measured gaits drawn on them), and the parity plot of a
+model against the measured gaits with its 90 % intervals as error bars."""
 
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ class Source:
     table: pd.DataFrame  # forward gaits with the METRICS columns
     dense: bool  # True: a 1-deg stroke x pitch grid (contourf); False: scattered measured gaits (tricontourf)
     label: str  # said in every figure's title
+    points: pd.DataFrame | None = None  # dense only: the measured forward gaits, drawn as dots on the contours
 
     def at(self, material: str, frequency_hz: float, offset_deg: float) -> pd.DataFrame:
         """The gaits of one material at one frequency and stroke-pitch offset."""
@@ -54,9 +57,15 @@ def measured_source(forward: pd.DataFrame) -> Source:
                                   "dots mark gaits)")
 
 
-def grid_source(grid: pd.DataFrame, family: str) -> Source:
-    """A dense model grid (stroke and pitch by 1 deg), drawn with contourf."""
-    return Source(grid, True, f"forward model '{family}' on the dense grid (1 deg): contourf")
+def grid_source(grid: pd.DataFrame, family: str, measured: pd.DataFrame | None = None) -> Source:
+    """A dense model grid (stroke and pitch by 1 deg), drawn with contourf; blank where the grid's values are NaN
+    (outside the model's validity domain); `measured` gaits drawn on it as dots."""
+    label = f"forward model '{family}' on the dense grid (1 deg): contourf"
+    if "inside" in grid.columns:
+        label += "; blank: outside the model's validity domain (trained directions, ranges, distance to data)"
+    if measured is not None:
+        label += "; dots: measured gaits"
+    return Source(grid, True, label, measured)
 
 
 def attainable_limits(frequency_hz: float) -> tuple[float, float]:
@@ -93,12 +102,24 @@ def _panel(ax: Axes, source: Source, df: pd.DataFrame, metric: str, levels: np.n
     mappable = None
     d = df.dropna(subset=[metric])
     if source.dense and len(d) >= 4:
-        piv = d.pivot_table(index="pitch_amplitude_deg", columns="stroke_amplitude_deg", values=metric)
-        mappable = ax.contourf(piv.columns, piv.index, piv.to_numpy(), levels=levels, cmap=cmap, extend="both")
+        # reindex on the slice's whole stroke x pitch grid: masked (NaN) points stay blank, never interpolated over
+        full = df.pivot_table(index="pitch_amplitude_deg", columns="stroke_amplitude_deg", values=metric,
+                              dropna=False)
+        mappable = ax.contourf(full.columns, full.index, np.ma.masked_invalid(full.to_numpy(float)), levels=levels,
+                               cmap=cmap, extend="both")
+        if source.points is not None:
+            pts = source.points
+            m = pts[(pts.material == df.material.iloc[0]) & np.isclose(pts.frequency_hz, frequency_hz)
+                    & np.isclose(pts.stroke_pitch_offset_deg, df.stroke_pitch_offset_deg.iloc[0])]
+            ax.plot(m.stroke_amplitude_deg, m.pitch_amplitude_deg, "o", ms=3, mfc="white", mec="black", mew=0.6,
+                    label="measured gaits")
     elif len(d) >= 3 and d.stroke_amplitude_deg.nunique() > 1 and d.pitch_amplitude_deg.nunique() > 1:
         mappable = ax.tricontourf(d.stroke_amplitude_deg, d.pitch_amplitude_deg, d[metric], levels=levels,
                                   cmap=cmap, extend="both")
         ax.plot(d.stroke_amplitude_deg, d.pitch_amplitude_deg, "k.", ms=2.5, alpha=0.6)
+    elif source.dense and len(df) and "inside" in df.columns and not df["inside"].any():
+        ax.text(0.5, 0.5, "outside the model's validity domain\n(no training data near this slice)", ha="center",
+                va="center", transform=ax.transAxes, fontsize=9)
     else:
         ax.text(0.5, 0.5, f"{len(d)} gaits: too few to contour", ha="center", va="center", transform=ax.transAxes)
     draw_boundary(ax, frequency_hz)
@@ -141,8 +162,8 @@ def _grid(source: Source, materials: list[str], rows: list[tuple[str, float, flo
     if shared_scale:
         _colourbar(fig, last, list(axes.ravel()), METRICS[rows[0][0]][0])
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles[:1], labels[:1], loc="lower center", fontsize=8, facecolor="0.6")
+    if handles:  # Eq. 1's limit, and the measured gaits on model contours
+        fig.legend(handles[:2], labels[:2], loc="lower center", fontsize=8, facecolor="0.6", ncols=2)
     chars = int(38 * len(materials) + 20)
     fig.suptitle("\n".join([title, *textwrap.wrap(source.label, chars)]), fontsize=10, y=1 - 0.08 / height, va="top")
     return fig
@@ -167,6 +188,51 @@ def fom_across_offsets(source: Source, materials: list[str], offsets_deg: list[f
     """Figure of merit per material (columns) at each stroke-pitch offset (rows), one frequency, one colour scale."""
     rows = [("figure_of_merit_tip", frequency_hz, o, f"{frequency_hz:g} Hz, SPO {o:g}°") for o in offsets_deg]
     return _grid(source, materials, rows, f"Figure of merit across stroke-pitch offsets at {frequency_hz:g} Hz", True)
+
+
+def parity(table: pd.DataFrame, materials: list[str], coverage: pd.DataFrame | None = None) -> Figure:
+    """Measured (x) against predicted (y) thrust and power (rows) per fin (columns), for the model's test split and
+    the paper's holdout; error bars: the model's 90 % prediction interval (none without a calibration). Titles give
+    the holdout coverage where `coverage` (evaluation rows) has it."""
+    width, height = 4.2 * len(materials) + 1.2, 8.2
+    fig, axes = plt.subplots(2, len(materials), figsize=(width, height), squeeze=False,
+                             gridspec_kw={"left": 0.7 / width, "right": 1 - 0.2 / width, "top": 1 - 0.9 / height,
+                                          "bottom": 0.75 / height, "hspace": 0.35, "wspace": 0.3})
+    colours = {"test": "tab:blue", "holdout": "tab:orange"}
+    quantities = (("thrust", "n", "thrust F (N)"), ("power", "w", "power P (W)"))
+    for j, m in enumerate(materials):
+        t = table[table.material == m]
+        for i, (q, unit, label) in enumerate(quantities):
+            ax = axes[i, j]
+            if t.empty:
+                ax.text(0.5, 0.5, "no model", ha="center", va="center", transform=ax.transAxes)
+                continue
+            meas, pred = t[f"{q}_{unit}"].to_numpy(float), t[f"{q}_pred_{unit}"].to_numpy(float)
+            lo, hi = t[f"{q}_lo_{unit}"].to_numpy(float), t[f"{q}_hi_{unit}"].to_numpy(float)
+            for split, c in colours.items():
+                k = (t.split == split).to_numpy()
+                if not k.any():
+                    continue
+                yerr = None
+                if np.isfinite(lo[k]).all():
+                    yerr = np.vstack([pred[k] - lo[k], hi[k] - pred[k]])
+                ax.errorbar(meas[k], pred[k], yerr=yerr, fmt="o", ms=2.2, color=c, ecolor=c, elinewidth=0.5,
+                            alpha=0.55, label=f"{split} ({int(k.sum())} gaits)")
+            span = [np.nanmin([meas.min(), pred.min()]), np.nanmax([meas.max(), pred.max()])]
+            ax.plot(span, span, "k-", lw=0.8, label="predicted = measured")
+            ax.set_xlabel(f"measured {label}", fontsize=8)
+            ax.set_ylabel(f"predicted {label}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            title = f"{material_label(m)}: {q} ({t.model.iloc[0]})"
+            if coverage is not None and len(coverage):
+                c = coverage[(coverage.material == m) & (coverage.split == "holdout")]
+                if len(c) and np.isfinite(c[f"{q}_cover90"].iloc[0]):
+                    title += f"\nholdout: {100 * c[f'{q}_cover90'].iloc[0]:.1f} % inside the 90 % interval"
+            ax.set_title(title, fontsize=9)
+            ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle("Parity: predicted against measured, error bars the model's 90 % prediction interval (conformal; "
+                 "docs/models.md)", fontsize=10, y=1 - 0.15 / height, va="top")
+    return fig
 
 
 def save(fig: Figure, path: Path) -> Path:

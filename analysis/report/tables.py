@@ -93,17 +93,39 @@ def evaluation_view(table: pd.DataFrame) -> pd.DataFrame:
     return table[[c for c in EVALUATION_VIEW if c in table.columns]].copy()
 
 
+COVERAGE_VIEW = {"material": "material", "family": "model", "split": "split", "gaits": "gaits",
+                 "thrust_cover90": "thrust cover", "power_cover90": "power cover",
+                 "thrust_width90_n": "thrust width (N)", "power_width90_w": "power width (W)",
+                 "thrust_spearman": "thrust rho", "power_spearman": "power rho"}
+
+
+def coverage_view(table: pd.DataFrame) -> pd.DataFrame:
+    """The coverage table: per material, model and split, the 90 % intervals' coverage (%), mean width and the
+    spread-vs-error Spearman correlation (ensembles); only models with intervals."""
+    if "thrust_cover90" not in table.columns:  # an evaluation.csv from before intervals
+        return pd.DataFrame(columns=list(COVERAGE_VIEW.values()))
+    t = table[table.thrust_cover90.notna()]
+    out = t[list(COVERAGE_VIEW)].rename(columns=COVERAGE_VIEW).reset_index(drop=True)
+    for c in ("thrust cover", "power cover"):
+        out[c] = [f"{100 * v:.1f} %" for v in out[c]]
+    return out
+
+
 def card_summary(cards: list[dict[str, Any]], checksum: str) -> pd.DataFrame:
     """One row per model card: what it is, what it was trained on, and whether that is the report's dataset."""
     rows = []
     for c in cards:
         ds = c.get("dataset", {})
+        v = c.get("validity") or {}
+        cal = c.get("calibration") or {}
         rows.append({
-            "material": c.get("material"), "family": c.get("family"),
+            "material": c.get("material"), "family": c.get("name") or c.get("family"),
             "trained on this dataset": ds.get("checksum_sha256") == checksum,
             "dataset checksum": str(ds.get("checksum_sha256", ""))[:16],
             "gaits": ds.get("gaits"), "seed": c.get("training", {}).get("seed"),
             "holdout excluded": c.get("training", {}).get("holdout"),
+            "directions": ", ".join("backward" if d else "forward" for d in v["directions"]) if v else "unknown",
+            "intervals": f"{cal['method']}, {cal['gaits']} gaits ({cal.get('split', '?')})" if cal else "none",
             "weights sha256": str(c.get("weights", {}).get("sha256", ""))[:16],
             "software": c.get("software_version"), "torch": c.get("torch_version"),
         })
