@@ -180,12 +180,42 @@ def _append(path: Path, entry: dict[str, Any]) -> None:
         os.fsync(fh.fileno())
 
 
+class SweepError(ValueError):
+    """A sweep that cannot start (an unknown material, a model missing or unusable); one line naming the fix."""
+
+
+def check_models(spec: SweepSpec) -> None:
+    """Every material known and its forward model loadable (into this process's cache, which forked workers
+    inherit); SweepError listing every one that is not, with the fix."""
+    unknown = [m for m in spec.materials if m not in MATERIALS]
+    if unknown:
+        raise SweepError(f"unknown material(s) {', '.join(unknown)} in --materials (known: {', '.join(MATERIALS)})")
+    sets = [s for s in spec.request_sets if s not in ("random", "normal")]
+    if sets:
+        raise SweepError(f"unknown request set(s) {', '.join(sets)} in --sets (known: random, normal)")
+    problems = []
+    for material in spec.materials:
+        key = (spec.models, material, spec.family)
+        if key in _MODELS:
+            continue
+        try:
+            _MODELS[key] = load_forward_model(spec.models, material, spec.family)
+        except (ValueError, RuntimeError, OSError) as exc:  # ModelLoadError, DatasetError, UnknownFamilyError
+            problems.append((material, str(exc).splitlines()[0]))
+    if problems:
+        have = [m for m in spec.materials if m not in {p for p, _ in problems}]
+        raise SweepError(f"no usable {spec.family} model for {', '.join(p for p, _ in problems)} in {spec.models} "
+                         f"({problems[0][1]}); train them, or sweep only "
+                         + (f"--materials {','.join(have)}" if have else "the materials that have one"))
+
+
 def run_sweep(spec: SweepSpec, out_dir: Path | str, jobs: int = 1, limit: int | None = None,
               progress: bool = True) -> list[dict]:
     """Run every chunk not yet in OUT/results.jsonl (at most `limit` new ones), appending each as it completes.
 
     Returns all rows of this spec found in the file afterwards.
     """
+    check_models(spec)  # before any worker starts: a missing model is one line, not 42 failing chunks
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.jsonl"
