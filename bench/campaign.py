@@ -78,6 +78,7 @@ class Campaign:
     rest_s: float = 2.0
     retries: int = 2
     max_sample_loss: float = 0.001
+    max_consecutive_failed_gaits: int = 3  #: the stop guard: halt (resumable) after this many failed gaits in a row
     tare_policy: str = "every_gait"
     tare_every_n: int = 1
     tare_samples: int = 500
@@ -98,6 +99,17 @@ class Campaign:
     def source_sha256(self) -> str:
         """Checksum of the campaign file as read (the journal pins it for resume)."""
         return hashlib.sha256(self.source_text.encode()).hexdigest()
+
+    @property
+    def calibration_path(self) -> Path | None:
+        """calibration.file resolved: a relative path is relative to the campaign file's folder, never to the
+        working directory (None: no file, the nominal scaling)."""
+        if not self.calibration_file:
+            return None
+        path = Path(self.calibration_file).expanduser()
+        if path.is_absolute() or not self.source_path or self.source_path.startswith("<"):
+            return path
+        return Path(self.source_path).parent / path
 
     def to_dict(self) -> dict[str, Any]:
         """The config as plain data (recorded in every MCAP file), without the source text."""
@@ -172,7 +184,7 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     r = _Reader(doc, source)
     c = r.table("campaign", {"id", "material", "fin_id", "operator", "device"})
     s = r.table("sampling", {"sample_rate_hz", "block_samples", "watchdog_ms"})
-    gt = r.table("gait", {"cycles", "settle_s", "rest_s", "retries", "max_sample_loss"})
+    gt = r.table("gait", {"cycles", "settle_s", "rest_s", "retries", "max_sample_loss", "max_consecutive_failed_gaits"})
     t = r.table("tare", {"policy", "every_n", "samples"})
     gr = r.table("grid", set(PAPER_GRID) | {"directions"})
     o = r.table("order", {"mode", "seed"})
@@ -204,6 +216,8 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         rest_s=r.number(gt, "gait.rest_s", D["rest_s"], 0.0, 600.0),
         retries=r.integer(gt, "gait.retries", D["retries"], 0, 20),
         max_sample_loss=r.number(gt, "gait.max_sample_loss", D["max_sample_loss"], 0.0, 1.0),
+        max_consecutive_failed_gaits=r.integer(gt, "gait.max_consecutive_failed_gaits",
+                                               D["max_consecutive_failed_gaits"], 0, 100000),
         tare_policy=r.choice(t, "tare.policy", TARE_POLICIES, D["tare_policy"]),
         tare_every_n=r.integer(t, "tare.every_n", D["tare_every_n"], 1, 100000),
         tare_samples=r.integer(t, "tare.samples", D["tare_samples"], *_limit("TARE", "samples")),

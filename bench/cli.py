@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import importlib
+import logging
+import sys
+from pathlib import Path
 from typing import Any
 
 import click
 
-from bench import __version__
+from bench import __version__, logs
 
 #: command name -> ("module:attribute" of its click command, one-line help). Modules load only when their
 #: command runs, so `finbench --help` never imports torch or the recorder.
@@ -56,8 +59,48 @@ class LazyGroup(click.Group):
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
+    def main(self, *args: Any, **kwargs: Any) -> Any:
+        """click's main, with errors logged and coloured (red on a terminal, not with NO_COLOR). A closed stdout
+        (`finbench decode X | head -1`) ends the command quietly, exit 1, as click does: commands let
+        BrokenPipeError through."""
+        standalone = kwargs.pop("standalone_mode", True)
+        try:
+            rv = super().main(*args, standalone_mode=False, **kwargs)
+        except click.ClickException as exc:
+            if not standalone:
+                raise
+            logs.get().error(exc.format_message(), extra=logs.SHOWN)
+            if isinstance(exc, click.UsageError) or not logs.use_colour(sys.stderr):
+                exc.show()
+            else:
+                click.echo(logs.styled(f"Error: {exc.format_message()}", logging.ERROR, sys.stderr), err=True)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            if not standalone:
+                raise
+            click.echo("Aborted!", err=True)
+            sys.exit(1)
+        if not standalone:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)  # click returns an Exit's code (--help, --version) here
+
+
+def _logging(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """-v / --log-file: configure bench.logs once both are known (the last of the two callbacks does it)."""
+    ctx.meta[param.name or ""] = value
+    if "verbose" in ctx.meta and "log_file" in ctx.meta:
+        logs.configure(ctx.meta["verbose"], ctx.meta["log_file"])
+    return value
+
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "-V", "--version", prog_name="finbench")
+@click.option("-v", "--verbose", count=True, expose_value=False, is_eager=True, callback=_logging,
+              help="More on the terminal: -v progress notes (INFO), -vv debugging detail.")
+@click.option("--log-file", type=click.Path(dir_okay=False, path_type=Path), expose_value=False, is_eager=True,
+              callback=_logging, help="Also append every log record (DEBUG and up) to this file.")
 def main() -> None:
-    """finbench: test-bench toolchain for flapping-fin underwater vehicles."""
+    """finbench: test-bench toolchain for flapping-fin underwater vehicles.
+
+    `run` and `resume` keep a log in the campaign directory (DIR/finbench.log). Warnings and errors are coloured on
+    a terminal; set NO_COLOR to turn that off."""

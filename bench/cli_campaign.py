@@ -38,14 +38,45 @@ def init(path: Path, force: bool) -> None:
     click.echo(f"wrote {path}; edit it, then `finbench campaign check {path}`")
 
 
+class _WarningsUI:
+    """What campaign_dir's checks say while `check` runs: warnings on stderr (yellow on a terminal)."""
+
+    def warn(self, line: str) -> None:
+        import logging
+        import sys
+
+        from bench.logs import styled
+
+        click.echo(styled(f"warning: {line}", logging.WARNING, sys.stderr), err=True)
+
+
 @campaign.command("check")
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
-def check(path: Path) -> None:
-    """Validate PATH and summarise the planned gaits."""
+@click.option("--device", help="Also connect to this device (HELLO/INFO) and check the calibration's board.")
+@click.option("--accept-calibration", is_flag=True, help="A calibration of another board is a warning, as in run.")
+def check(path: Path, device: str | None, accept_calibration: bool) -> None:
+    """Validate PATH as `finbench run` would (keys, device URL and material, calibration file: present and fresh;
+    with --device its board too), summarise the planned gaits and estimate the tank time."""
+    import datetime as dt
+
+    from bench import campaign_dir
+    from bench.calibration import CalibrationError
+    from bench.device import DeviceError
+    from bench.estimate import estimate
+    from bench.transport import DeviceUrl, TransportError, check_url
+
+    ui = _WarningsUI()
     try:
-        config = cp.load(path)
-    except cp.CampaignError as exc:
+        config = cp.load(path, device)
+        url = DeviceUrl.parse(config.device)
+        campaign_dir.check_material(config, url)
+        check_url(url)
+        calibration = campaign_dir.load_calibration(config, dt.datetime.now(dt.UTC), ui)  # type: ignore[arg-type]
+        board = _board(url, calibration, accept_calibration, ui) if device is not None else None
+    except (cp.CampaignError, CalibrationError, campaign_dir.SetupError, TransportError) as exc:
         raise click.ClickException(str(exc)) from None
+    except DeviceError as exc:
+        raise click.ClickException(f"{url}: {exc}") from None
     steps = cp.plan(config)
     actions = Counter(s.action for s in steps)
     outside = sum(not s.attainable for s in steps)
@@ -55,3 +86,26 @@ def check(path: Path) -> None:
         + ", ".join(f"{n} {a}" for a, n in sorted(actions.items()))
         + ")"
     )
+    where = "" if calibration.is_nominal else f"{calibration.source} ({calibration.device_id or 'no board named'}, " \
+        f"{calibration.created[:10]})"
+    click.echo(f"calibration: {where or 'nominal scaling'}; device {url}"
+               + (f": {board}" if board else " (not connected: give --device to check the calibration's board)"))
+    click.echo(estimate(config, steps, url).line())
+
+
+def _board(url, calibration, accept: bool, ui: _WarningsUI) -> str:  # type: ignore[no-untyped-def]
+    """Connect, read INFO, compare the calibration's board; the line to print (refusal: SetupError)."""
+    from bench import campaign_dir
+    from bench.session import Session
+
+    with Session.open(url) as session:
+        info = session.info
+    assert info is not None
+    mismatch = campaign_dir.board_mismatch(calibration, info)
+    if mismatch and not accept:
+        raise campaign_dir.refuse_board(mismatch)
+    if mismatch:
+        ui.warn(f"{mismatch}: `run --accept-calibration` would use it anyway (recorded)")
+    return f"{info.device_id}, firmware {info.firmware_build_id}" + ("" if mismatch else
+                                                                     ", the calibration's board" if
+                                                                     calibration.device_id else "")

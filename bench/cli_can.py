@@ -39,5 +39,11 @@ def can_export(recording: Path, out: Path) -> None:
         sys.exit(2)
     if out.exists():
         raise click.ClickException(f"{out} exists: choose another name (nothing overwritten)")
-    n = write_frames(frames, out)
+    if out.suffix.lower() not in SUFFIXES:
+        raise click.ClickException(f"{out}: unsupported suffix (use {' or '.join(SUFFIXES)})")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)  # -o newdir/x.blf makes newdir
+        n = write_frames(frames, out)
+    except OSError as exc:
+        raise click.ClickException(f"cannot write {out}: {exc.strerror or exc}; choose a writable -o path") from None
     click.echo(f"wrote {n} frames to {out}")

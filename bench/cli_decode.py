@@ -47,6 +47,8 @@ def decode(file: Path) -> None:
         else:
             with open(file, "rb") as src:
                 decode_stream(src, sys.stdout, decoder)
+    except BrokenPipeError:
+        raise  # the reader of stdout went away (`| head -1`): click ends quietly, exit 1
     except OSError as exc:
         raise click.ClickException(f"cannot read {file}: {exc.strerror or exc}") from None
     click.echo(summary_line(decoder), err=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 import sys
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from bench import campaign_dir
 from bench.calibration import CalibrationError
 from bench.campaign import CampaignError
 from bench.journal import JournalError
+from bench.logs import styled
 from bench.progress import TerminalUI
 
 
@@ -22,26 +24,36 @@ def _common(fn: Any) -> Any:
     return fn
 
 
+def _live_view(out: Path, samples: int) -> Any:
+    """The --view observer, made once the campaign is known (it says where an .rrd goes and its expected size)."""
+    from bench.live_view import LiveView
+
+    return LiveView.for_run(out, expected_samples=samples)
+
+
 def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
     from bench.transport import TransportError, open_link
 
     ui = TerminalUI()
     ui.install()
-    observers = []
-    if view:
-        from bench.live_view import LiveView
-
-        observers.append(LiveView.for_run(out))
+    observers: list[Any] = []
     try:
         outcome = action(ui=ui, open_link=open_link, confirm=lambda item: click.confirm(item, default=False),
-                         now=dt.datetime.now(dt.UTC), observers=observers, **kwargs)
+                         now=dt.datetime.now(dt.UTC), observers=observers, interactive=sys.stdin.isatty(),
+                         live_view=_live_view if view else None, **kwargs)
     except (CampaignError, JournalError, CalibrationError, campaign_dir.SetupError, TransportError) as exc:
         ui.close()
         raise click.ClickException(str(exc)) from None
     finally:
         for o in observers:
-            o.close()
-    click.echo(outcome.message, err=outcome.exit_code != 0)
+            close = getattr(o, "close", None)
+            if close is not None:
+                close()
+    if outcome.exit_code == 0:
+        click.echo(outcome.message)
+    else:
+        click.echo(styled(outcome.message, logging.ERROR if outcome.result == "halted" else logging.WARNING,
+                          sys.stderr), err=True)
     sys.exit(outcome.exit_code)
 
 
@@ -50,17 +62,21 @@ def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
 @click.option("--device", help="Device URL; overrides campaign.device (e.g. /dev/ttyACM0, sim://pdms-1-10).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Campaign directory (one MCAP per gait + journal.jsonl).")
+@click.option("--accept-calibration", is_flag=True,
+              help="Use a calibration fitted on another board anyway (recorded in the journal and recordings).")
 @_common
-def run(campaign_file: Path, device: str | None, out: Path, yes: bool, view: bool) -> None:
-    """Run CAMPAIGN_FILE against a device, recording every gait to OUT."""
-    _execute(campaign_dir.start, view, out, campaign_path=campaign_file, out_dir=out, device=device, yes=yes)
+def run(campaign_file: Path, device: str | None, out: Path, accept_calibration: bool, yes: bool, view: bool) -> None:
+    """Run CAMPAIGN_FILE against a device, recording every gait to OUT (its log: OUT/finbench.log)."""
+    _execute(campaign_dir.start, view, out, campaign_path=campaign_file, out_dir=out, device=device, yes=yes,
+             accept_calibration=accept_calibration)
 
 
 @click.command()
 @click.argument("out", type=click.Path(file_okay=False, exists=True, path_type=Path))
 @click.option("--campaign", "campaign_file", type=click.Path(dir_okay=False, path_type=Path),
               help="The campaign file (checked against the journal; default: the copy in DIR).")
-@click.option("--device", help="Device URL (must match the journal's).")
+@click.option("--device", help="Device URL: another port or URL is accepted for the same device (its INFO identity; "
+                                "noted in the journal); default: the one it last ran on.")
 @click.option("--clear-fault", is_flag=True, help="Send CLEAR_FAULT after connecting (the cause is fixed).")
 @_common
 def resume(out: Path, campaign_file: Path | None, device: str | None, clear_fault: bool, yes: bool,

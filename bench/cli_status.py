@@ -8,12 +8,15 @@ import click
 
 from bench import journal as jn
 
+LIST_LIMIT = 20  #: gaits listed without --all (a fresh 864-gait campaign would print 864 pending lines)
+
 
 @click.command()
 @click.argument("directory", type=click.Path(exists=True, path_type=Path))
-@click.option("--all", "show_all", is_flag=True, help="List every gait, not only those not done.")
+@click.option("--all", "show_all", is_flag=True, help="List every gait, not only the first not done.")
 def status(directory: Path, show_all: bool) -> None:
-    """Summarise the campaign in DIRECTORY: counts per state, then the gaits that are not done.
+    """Summarise the campaign in DIRECTORY: counts per state, the device it runs on, why it last stopped, then the
+    first gaits that are not done (--all: every gait).
 
     Given one .mcap recording instead (a gait, or a closed loop's device.mcap): what it was made with and holds.
     """
@@ -24,24 +27,49 @@ def status(directory: Path, show_all: bool) -> None:
         state = jn.read(directory)
     except jn.JournalError as exc:
         raise click.ClickException(str(exc)) from None
+    from bench.campaign_dir import current_device, journal_identity
+    from bench.estimate import duration
+
     h = state.header
     groups = state.by_state()
+    identity = journal_identity(state)
+    who = f" ({identity[0]}, firmware {identity[1]})" if identity else ""
     click.echo(f"campaign {h.get('campaign_id')}  material {h.get('material')}  fin {h.get('fin_id')}  "
-               f"device {h.get('device')}")
+               f"device {current_device(state)}{who}")
     click.echo("  ".join(f"{k}: {len(v)}" for k, v in groups.items()) + f"  total: {len(state.gaits)}")
+    calibration = h.get("calibration", "nominal")
+    if h.get("calibration_copy"):
+        calibration += f" (copy: {h['calibration_copy']}, sha256 {str(h.get('calibration_sha256'))[:12]})"
+    click.echo(f"calibration: {calibration}" + (f"; override: {h['calibration_override']}"
+                                                if h.get("calibration_override") else ""))
+    for s in state.sessions:
+        if s.get("event") == "device":
+            click.echo(f"device changed: {s.get('previous')} -> {s.get('device')} ({s.get('reason')})")
     if state.sessions:
         last = state.sessions[-1]
-        click.echo(f"last session event: {last.get('event')} {last.get('reason', '')}".rstrip())
+        if last.get("event") == "halted" and last.get("guard"):
+            click.echo(f"halted by the stop guard ({last['guard']}): {last.get('reason', '')}; "
+                       f"{duration(float(last.get('wasted_s', 0)))} of tank time in {last.get('attempts', '?')} "
+                       f"attempts produced nothing kept; `finbench resume {directory}` continues")
+        elif last.get("event") == "halted":
+            click.echo(f"halted: {last.get('reason', '')}; `finbench resume {directory}` continues")
+        else:
+            click.echo(f"last session event: {last.get('event')} {last.get('reason', '')}".rstrip())
     if state.torn_lines:
         click.echo("note: the last journal line was torn (process killed while writing); it is ignored")
     rows = sorted(state.gaits.values(), key=lambda e: e.index)
     rows = rows if show_all else [e for e in rows if e.state not in jn.FINAL_STATES]
+    more = 0 if show_all else max(0, len(rows) - LIST_LIMIT)
+    rows = rows if show_all else rows[:LIST_LIMIT]
     if rows:
         click.echo(f"{'gait':40} {'state':8} {'tries':>5}  reason / file")
         for e in rows:
             click.echo(f"{e.gait_id:40} {e.state:8} {e.attempts:>5}  {e.reason or e.file}")
+    if more:
+        click.echo(f"... and {more} more not done (`finbench status {directory} --all` lists every gait)")
     if state.complete:
-        click.echo("all gaits done")
+        click.echo("all gaits done" + (f" ({len(groups['skipped'])} skipped by the attainable-region policy)"
+                                       if groups["skipped"] else ""))
 
 
 def _recording(path: Path) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +18,19 @@ from protocol.messages import SAMPLE_DTYPE, Samples
 FLUSH_SAMPLES = 250  #: samples buffered before one send_columns call (4 per second at 1 kHz)
 
 
-def has_display() -> bool:
-    """Whether a viewer window can be shown here."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or os.name == "nt"
+def has_display(platform: str | None = None, env: Mapping[str, str] | None = None) -> bool:
+    """Whether a viewer window can be shown here: Windows and macOS have a desktop unless this is an SSH session
+    (without X forwarding); Linux and the other Unixes need an X11 or Wayland display."""
+    platform = sys.platform if platform is None else platform
+    env = os.environ if env is None else env
+    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return True
+    remote = bool(env.get("SSH_CONNECTION") or env.get("SSH_TTY"))
+    if platform.startswith("win") or platform == "cygwin":
+        return not remote
+    if platform == "darwin":
+        return not remote
+    return False
 
 
 def series(samples: np.ndarray, cal: Calibration, tare: tuple[float, float, float] | None = None,
@@ -46,25 +58,35 @@ def series(samples: np.ndarray, cal: Calibration, tare: tuple[float, float, floa
 class LiveView:
     """A runner observer: buffers SAMPLES and sends them to Rerun in columns on the `device_time` timeline."""
 
-    def __init__(self, rr: Any, calibration: Calibration) -> None:
+    def __init__(self, rr: Any, calibration: Calibration, where: str = "") -> None:
         self.rr, self.cal = rr, calibration
+        self.where = where  #: one line: the viewer spawned, or the .rrd path and its expected size
         self._rows: list[np.ndarray] = []
         self._times: list[np.ndarray] = []
         self._n = 0
         self._gait = ""
 
     @classmethod
-    def for_run(cls, out_dir: Path, calibration: Calibration | None = None, app: str = "finbench") -> LiveView:
-        """Spawn a viewer when there is a display, else save OUT_DIR/live.rrd."""
+    def for_run(cls, out_dir: Path, calibration: Calibration | None = None, app: str = "finbench",
+                expected_samples: int | None = None) -> LiveView:
+        """Spawn a viewer when there is a display, else save OUT_DIR/live.rrd; `where` says which (and, for the
+        .rrd, its expected size from `expected_samples`: bench.estimate)."""
         import rerun as rr
+
+        from bench.estimate import rrd_bytes, size
 
         rr.init(app)
         if has_display():
             rr.spawn()
+            where = "live view: streaming to a Rerun viewer"
         else:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
-            rr.save(str(Path(out_dir) / "live.rrd"))
-        return cls(rr, calibration or nominal())
+            path = Path(out_dir) / "live.rrd"
+            rr.save(str(path))
+            expect = f", about {size(rrd_bytes(expected_samples))} for this run" if expected_samples else ""
+            where = (f"live view: no display here, so it is saved to {path}{expect}; open it with `rerun {path}` "
+                     "(drop --view to save the space)")
+        return cls(rr, calibration or nominal(), where)
 
     def __call__(self, step: GaitStep, r: Received) -> None:
         m = r.message

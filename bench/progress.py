@@ -1,7 +1,10 @@
-"""Terminal UI of a run: one tqdm bar (done/total, elapsed, ETA, current gait), live warnings, the Ctrl-C question."""
+"""Terminal UI of a run: one tqdm bar (done/total, elapsed, ETA, current gait, the latest warning), live warnings
+(yellow on a colour terminal; bench.logs), the Ctrl-C question. Every warning and gait outcome also goes to the
+"finbench" logger (the campaign's DIR/finbench.log, --log-file)."""
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
@@ -9,7 +12,11 @@ from typing import Any
 
 from tqdm import tqdm
 
+from bench import logs
 from bench.campaign import GaitStep
+
+log = logs.get("run")
+POSTFIX_WARNING_CHARS = 60  #: the latest warning, cut to this, is shown in the bar beside the count
 
 
 class TerminalUI:
@@ -24,6 +31,9 @@ class TerminalUI:
         self._asking = False
         self._previous: Any = None
         self.warnings = 0
+        self.last_warning = ""
+        self._step: GaitStep | None = None
+        self._attempt = 1
 
     def install(self) -> None:
         """Route SIGINT and SIGTERM to the question instead of a KeyboardInterrupt mid-write."""
@@ -61,19 +71,42 @@ class TerminalUI:
                         bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}] {postfix}")
 
     def gait(self, step: GaitStep, attempt: int) -> None:
-        if self.bar is not None:
-            again = f" (attempt {attempt})" if attempt > 1 else ""
-            self.bar.set_postfix_str(f"{step.gait_id}{again}" + (f" warnings {self.warnings}" if self.warnings else ""))
+        self._step, self._attempt = step, attempt
+        log.debug("%s: attempt %d", step.gait_id, attempt)
+        self._postfix()
+
+    def _postfix(self) -> None:
+        """The bar's text: the gait (and attempt), then the warning count and what the latest one said."""
+        if self.bar is None or self._step is None:
+            return
+        again = f" (attempt {self._attempt})" if self._attempt > 1 else ""
+        text = f"{self._step.gait_id}{again}"
+        if self.warnings:
+            last = self.last_warning
+            if len(last) > POSTFIX_WARNING_CHARS:
+                last = last[:POSTFIX_WARNING_CHARS - 3] + "..."
+            text += f" warnings {self.warnings} (last: {last})"
+        self.bar.set_postfix_str(text)
 
     def advance(self, step: GaitStep, state: str) -> None:
         if self.bar is not None:
             self.bar.update(1)
         if state != "done":
             self.warn(f"{step.gait_id}: {state}")
+        else:
+            log.info("%s: done", step.gait_id)
 
     def warn(self, line: str) -> None:
         self.warnings += 1
-        self.write(f"warning: {line}")
+        self.last_warning = line
+        log.warning(line, extra=logs.SHOWN)
+        self.write(logs.styled(f"warning: {line}", logging.WARNING, self.stream))
+        self._postfix()
+
+    def note(self, line: str) -> None:
+        """An informational line (a device change accepted on resume, where the live view goes)."""
+        log.info(line, extra=logs.SHOWN)
+        self.write(line)
 
     def write(self, line: str) -> None:
         if self.bar is not None:

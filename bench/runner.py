@@ -25,14 +25,26 @@ from protocol.messages import Event, EventKind, Samples, State, TareResult
 REPLY_TIMEOUT_S = 5.0  #: wall seconds for an ACK / INFO / STATUS before the link counts as lost
 STALL_S = 5.0  #: wall seconds without any sample before the link counts as lost
 BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0, 8.0)  #: reconnect waits; after the last one the campaign halts
+#: the link-dead detector: this many attempts in a row lost to the link (reconnected each time, never a gait done
+#: between them) halt the campaign, resumable, instead of re-running the gait for ever
+LINK_DEAD_LOSSES = 3
 #: the fix named when the device is latched in FAULT / ESTOP at connect
 RESUME_FIX = "clear the cause, then `finbench resume DIR --clear-fault`"
 
-__all__ = ["Attempt", "Context", "DeviceFaulted", "OperatorStop", "Runner", "SampleLoss", "UI"]
+__all__ = ["Attempt", "CampaignHalted", "Context", "DeviceFaulted", "OperatorStop", "Runner", "SampleLoss", "UI"]
 
 
 class OperatorStop(RuntimeError):
     """The operator chose to stop now."""
+
+
+class CampaignHalted(RuntimeError):
+    """The stop guard halted the campaign (failed gaits in a row, or a dead link); resumable. `wasted_s`: device
+    seconds of the attempts that produced nothing kept, `attempts` their count, `guard` which rule fired."""
+
+    def __init__(self, message: str, guard: str, wasted_s: float, attempts: int) -> None:
+        super().__init__(message)
+        self.guard, self.wasted_s, self.attempts = guard, wasted_s, attempts
 
 
 class SampleLoss(RuntimeError):
@@ -106,6 +118,13 @@ class Runner:
         self.stop_after_gait = False
         self.ran = 0
         self._dropped_at_start = 0  #: the device's STATUS.samples_dropped when the current attempt began
+        # the stop guard's counters: failed gaits and link losses in a row, and the device time they cost
+        self.failed_in_a_row = 0
+        self.losses_in_a_row = 0
+        self.wasted_s = 0.0
+        self.wasted_attempts = 0
+        self.last_link_errors: dict[str, int] = {}  #: decoder error counts of the latest finished attempt
+        self.calibration_override = ""  #: a wrong-board calibration used with --accept-calibration (recorded)
 
     # ------------------------------------------------------------------ connection
 
@@ -222,6 +241,7 @@ class Runner:
             "gait": step.to_dict(), "gait_id": step.gait_id,
             **session_metadata(info, self.ctx.device_url.text, self.ctx.calibration.to_dict()),
             "sample_rate_hz": str(c.sample_rate_hz), "campaign": c.to_dict(),
+            **({"calibration_override": self.calibration_override} if self.calibration_override else {}),
         }
 
     def record_gait(self, step: GaitStep, attempt: int = 1) -> tuple[Finished, Attempt]:
@@ -258,6 +278,8 @@ class Runner:
                      "samples_expected": a.expected(), "samples_received": a.received, "samples_lost": lost,
                      "samples_dropped_device": a.dropped_device}
             rec.link_stats(stats, time.time_ns())
+            self.last_link_errors = {k: int(v) for k, v in stats.items()
+                                     if k in ("crc", "framing", "length", "sequence_gap") and v}
             self._record_can(rec, can_frames)
             gait_lost, gait_expected = a.gait_loss()
             if lost:
@@ -319,10 +341,13 @@ class Runner:
     # ------------------------------------------------------------------ the campaign
 
     def run(self, steps: list[GaitStep]) -> str:
-        """Run `steps` in order; return "finished" or "stopped". Raises DeviceFaulted / DeviceLost to halt."""
+        """Run `steps` in order; return "finished" or "stopped". Raises DeviceFaulted / DeviceLost to halt, and
+        CampaignHalted when the stop guard fires. Gaits the journal marks skipped are never run."""
         entries = self.state.gaits
         for step in steps:
             entry = entries[step.gait_id]
+            if entry.state == "skipped" or step.action == "skip":
+                continue
             while True:
                 entry.attempts += 1
                 entry.state, entry.reason, entry.time = "running", "", _now()
@@ -332,15 +357,21 @@ class Runner:
                     done, a = self.record_gait(step, entry.attempts)
                 except SampleLoss as exc:
                     self.ctx.ui.warn(f"{step.gait_id}: {exc}")
+                    self._wasted(self.attempt)
                     if entry.attempts > self.ctx.campaign.retries:
                         entry.state, entry.reason = "failed", f"sample loss: {exc}"
                         self.journal.update(entry)
                         self.ctx.ui.advance(step, "failed")
+                        self.failed_in_a_row += 1
+                        self._guard_failed_gaits(step, entry)
                         break
                     continue
                 except DeviceLost as exc:
+                    self._wasted(self.attempt)
+                    self.losses_in_a_row += 1
                     entry.state, entry.reason = "pending", f"link lost: {exc}; re-run"
                     self.journal.update(entry)
+                    self._guard_link(exc)
                     self.reconnect()
                     continue
                 except DeviceFaulted as exc:
@@ -359,6 +390,8 @@ class Runner:
                 entry.reason, entry.time = "", _now()
                 self.journal.update(entry)
                 self.ran += 1
+                self.failed_in_a_row = self.losses_in_a_row = self.wasted_attempts = 0
+                self.wasted_s = 0.0
                 self.ctx.ui.advance(step, "done")
                 break
             if self.stop_after_gait:
@@ -366,6 +399,38 @@ class Runner:
                 return "stopped"
         self.journal.session("finished")
         return "finished"
+
+    # ------------------------------------------------------------------ the stop guard
+
+    def _wasted(self, a: Attempt) -> None:
+        """Counts an attempt that produced nothing kept: its device time (first to last sample)."""
+        self.wasted_attempts += 1
+        if a.first_index is not None:
+            self.wasted_s += a.expected() / self.ctx.campaign.sample_rate_hz
+
+    def _guard_failed_gaits(self, step: GaitStep, entry: jn.GaitEntry) -> None:
+        """max_consecutive_failed_gaits failed gaits in a row: halt, naming what failed and what to check."""
+        limit = self.ctx.campaign.max_consecutive_failed_gaits
+        if not limit or self.failed_in_a_row < limit:
+            return
+        errors = self.last_link_errors
+        if errors:
+            check = ("the link corrupts frames (" + ", ".join(f"{k} {v}" for k, v in sorted(errors.items()))
+                     + " in the last attempt): check the USB cable, hub and connector, keep the cable away from "
+                       "the motor leads, then resume")
+        else:
+            check = ("samples went missing without link errors: check that the host keeps up (load, USB power "
+                     "saving) and the controller's sample rate, then resume")
+        raise CampaignHalted(f"{self.failed_in_a_row} gaits failed in a row (last {step.gait_id}: {entry.reason}); "
+                             f"{check}", "max_consecutive_failed_gaits", self.wasted_s, self.wasted_attempts)
+
+    def _guard_link(self, exc: Exception) -> None:
+        """The link-dead detector: LINK_DEAD_LOSSES attempts in a row lost to the link, none finished between."""
+        if self.losses_in_a_row < LINK_DEAD_LOSSES:
+            return
+        raise CampaignHalted(f"link dead: lost {self.losses_in_a_row} times in a row with no gait finished "
+                             f"(last: {exc}); check the cable, the port and the controller's power, then resume",
+                             "link_dead", self.wasted_s, self.wasted_attempts)
 
 
 def _now() -> str:

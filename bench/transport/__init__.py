@@ -39,8 +39,8 @@ SCHEME_MODULES = {
 SCHEMES = ("serial path", "sim://", "replay://", "can://", "qemu://")
 
 __all__ = [
-    "DeviceUrl", "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "fin_sim_path",
-    "open_link", "parse_sim_url", "sim_materials", "wait_closed",
+    "DeviceUrl", "Link", "SerialLink", "SimLink", "SimProcess", "TransportError", "check_url", "device_key",
+    "fin_sim_path", "neutral_options", "open_link", "parse_sim_url", "sim_materials", "wait_closed",
 ]
 
 
@@ -50,6 +50,19 @@ def check_url(url: str | DeviceUrl) -> None:
     check = getattr(_scheme_module(url), "check_url", None)
     if check is not None:
         check(url)
+
+
+def neutral_options(url: str | DeviceUrl) -> frozenset[str]:
+    """The options of a URL's scheme that change no data (pacing, injected link faults): its module's
+    NEUTRAL_OPTIONS, none where it names none."""
+    return frozenset(getattr(_scheme_module(DeviceUrl.parse(url)), "NEUTRAL_OPTIONS", ()))
+
+
+def device_key(url: str | DeviceUrl) -> tuple[str, str, frozenset[tuple[str, str]]]:
+    """What names the device and its data in a URL: scheme, target and the options that are not neutral. Two URLs
+    with the same key reach the same device with the same data (`finbench resume` accepts either)."""
+    url = DeviceUrl.parse(url)
+    return url.data_key(neutral_options(url))
 
 
 def open_link(url: str | DeviceUrl) -> Link:

@@ -20,6 +20,7 @@ from protocol import can_defs
 from protocol.can import MIN_FRAME, CanMappingError
 
 OPTIONS = ("node", "fd", "bitrate")
+NEUTRAL_OPTIONS = frozenset({"bitrate"})  #: the bus speed changes no data; the node is the device
 
 
 def parse_can_url(url: str | DeviceUrl) -> tuple[str, str, int, bool, int | None]:

@@ -19,6 +19,7 @@ from bench.transport.base import Link, TransportError
 from bench.transport.url import DeviceUrl
 
 REPLAY_OPTIONS = ("speed", "stall_s")
+NEUTRAL_OPTIONS = frozenset(REPLAY_OPTIONS)  #: pacing only: the recording's data is the same at any speed
 SPIN_S = 0.0005  #: the last half millisecond before a deadline is waited out by yielding, not sleeping
 STALL_S = 3.0  #: wall seconds the stream may wait for a host command once the host has everything before it
 

@@ -25,6 +25,9 @@ FIN_SIM_DEFAULT = REPO / "firmware" / "build" / "fin-sim"
 
 #: sim:// query options -> fin-sim command-line option
 SIM_OPTIONS = {"seed": "--seed", "speed": "--speed", "grace_ms": "--grace-ms", "window_blocks": "--window-blocks"}
+#: options that change no data: pacing, and the faults injected on the link (a faulty cable is not another board);
+#: the seed is the simulated board and its noise, so it is not one of them (bench.transport.device_key)
+NEUTRAL_OPTIONS = frozenset({"speed", "grace_ms", "window_blocks", *FAULT_OPTIONS})
 
 
 def sim_materials() -> list[str]:

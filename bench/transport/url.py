@@ -2,11 +2,14 @@
 
 `DeviceUrl.parse(text)` is the only place a device URL's text is split (urllib.parse); the scheme modules read the
 parsed value. Two URLs are equal when their scheme, target and options are, whatever the options' order:
-`sim://rigid?seed=1&speed=max` equals `sim://rigid?speed=max&seed=1` (what `finbench resume` compares).
+`sim://rigid?seed=1&speed=max` equals `sim://rigid?speed=max&seed=1`. `finbench resume` compares `device_key`s:
+scheme, target and the options that change the data (each scheme module names the others, e.g. `speed`, in its
+NEUTRAL_OPTIONS: bench.transport.device_key), then the device's own identity (INFO device_id and firmware build).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from urllib.parse import parse_qsl, urlsplit
 
@@ -45,6 +48,16 @@ class DeviceUrl:
     def option(self, key: str, default: str | None = None) -> str | None:
         """The value of one option, or `default`."""
         return dict(self.options).get(key, default)
+
+    def data_key(self, neutral: Iterable[str] = ()) -> tuple[str, str, frozenset[tuple[str, str]]]:
+        """(scheme, target, options) without the `neutral` options (those that change no data, such as speed)."""
+        skip = set(neutral)
+        return self.scheme, self.target, frozenset((k, v) for k, v in self.options if k not in skip)
+
+    def changed_options(self, other: DeviceUrl) -> list[str]:
+        """The option names whose values differ between two URLs (present in one only counts), sorted."""
+        a, b = dict(self.options), dict(other.options)
+        return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
     def _key(self) -> tuple[str, str, frozenset[tuple[str, str]]]:
         return self.scheme, self.target, frozenset(self.options)
