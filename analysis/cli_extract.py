@@ -9,9 +9,19 @@ import click
 from tqdm import tqdm
 
 from analysis.cycles import parse_keep
-from analysis.dataset import DatasetError, extract_all, find_recordings, summary, write_dataset
+from analysis.dataset import (
+    DatasetError,
+    extract_all,
+    find_recordings,
+    read_meta,
+    repeatability,
+    summary,
+    write_dataset,
+)
 from analysis.extract import Settings
 from bench import __version__
+
+REPEAT_ROWS = 20  #: repeated gaits listed by `dataset show` (the report has them all)
 
 
 def _keep(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[int, int] | None:
@@ -57,6 +67,12 @@ def extract(directories: tuple[Path, ...], out: Path, keep: tuple[int, int] | No
         click.echo("flags: " + ", ".join(f"{k} {v}" for k, v in report.flags.most_common()))
     else:
         click.echo("flags: none")
+    meta = read_meta(out)
+    runs, pooled = meta.get("runs", {}), meta.get("repeats", {}).get("gaits_pooled", 0)
+    if len(runs) > 1:
+        click.echo(f"runs: {len(runs)} ({'; '.join(runs)}); {pooled} gaits measured in more than one run, pooled as "
+                   "more cycles of the same gait (gait_runs.parquet keeps each run; `finbench dataset show` "
+                   "tabulates their repeatability)")
     if strict and report.skipped:
         raise click.ClickException(f"{len(report.skipped)} recording(s) skipped (--strict)")
 
@@ -69,9 +85,24 @@ def dataset() -> None:
 @dataset.command("show")
 @click.argument("directory", type=click.Path(path_type=Path))
 def show(directory: Path) -> None:
-    """Print a summary per material: gait counts, flagged gaits, thrust and power ranges."""
+    """Print a summary per material (gait counts, runs, flagged gaits, thrust and power ranges), then the
+    repeatability of gaits measured in more than one run."""
     try:
         table = summary(directory)
+        repeats = repeatability(directory)
     except DatasetError as exc:
         raise click.ClickException(str(exc)) from None
     click.echo(table.to_string(float_format=lambda x: f"{x:.3f}"))
+    click.echo("")
+    if repeats.empty:
+        click.echo("repeatability: every gait was measured in one run (extract several campaigns of a fin into "
+                   "one dataset to compare runs)")
+        return
+    click.echo(f"repeatability of the {len(repeats)} gaits measured in more than one run (run sd: spread of the run "
+               "means; cycle sd: cycle-to-cycle; ratio: run sd over what cycle noise alone gives the run means, "
+               "about 1 when the runs agree):")
+    shown = repeats.head(REPEAT_ROWS)
+    click.echo(shown.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    if len(repeats) > len(shown):
+        click.echo(f"... {len(repeats) - len(shown)} more (largest thrust ratios first); median thrust ratio "
+                   f"{repeats.thrust_ratio.median():.2f}, power ratio {repeats.power_ratio.median():.2f}")

@@ -1,4 +1,12 @@
-"""Campaign recordings -> a dataset directory of Parquet tables (docs/architecture.md), and reading it back."""
+"""Campaign recordings -> a dataset directory of Parquet tables (docs/architecture.md), and reading it back.
+
+Repeat runs: the recordings of one folder (one campaign directory) are one run, keyed "CAMPAIGN_ID DATE" (the date
+its first gait was recorded) in a `run` column of every table. A gait measured in several runs of the same fin is
+pooled in gaits.parquet (one row: means and cycle-to-cycle spreads over the used cycles of every run, so the noise
+floor the models see includes run-to-run variation); gait_runs.parquet keeps one row per run, which the
+repeatability table (run-to-run spread against cycle-to-cycle spread) is computed from. The same campaign given
+twice (the same folder, or a copy of it) is refused.
+"""
 
 from __future__ import annotations
 
@@ -14,12 +22,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.extract import GaitRows, Settings, extract_gait
+from analysis.extract import GaitRows, Settings, _means, extract_gait
 from analysis.quality import FLAG_NAMES
+from domain.gait import GAIT_COLUMNS
 from domain.recording.reader import RecordingError, read_recording
 
 FORMAT_VERSION = 1
-TABLES = ("gaits", "cycles", "histories")
+TABLES = ("gaits", "cycles", "histories", "gait_runs")
+POOLED_RUN = "pooled"  #: the `run` of a mean history (cycle -1) pooled over several runs
 REQUIRED_GAIT_COLUMNS = (
     "material", "gait_id", "frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg",
     "stroke_pitch_offset_deg", "direction", "thrust_n", "power_w", "thrust_std_n", "power_std_w", "flags",
@@ -42,7 +52,10 @@ class ExtractReport:
 
 
 def find_recordings(directories: Iterable[str | Path]) -> list[Path]:
-    """Every finished recording (*.mcap, not hidden partial files) in the given campaign directories or files."""
+    """Every finished recording (*.mcap, not hidden partial files) in the given campaign directories or files.
+    The same campaign directory (or recording) given twice, under any spelling, is refused with one line."""
+    directories = list(directories)
+    _refuse_repeated(directories)
     out: list[Path] = []
     for d in map(Path, directories):
         if d.is_file():
@@ -54,11 +67,26 @@ def find_recordings(directories: Iterable[str | Path]) -> list[Path]:
     return out
 
 
+def _refuse_repeated(directories: list[str | Path]) -> None:
+    seen: dict[Path, str] = {}
+    for d in directories:
+        resolved = Path(d).resolve()
+        if resolved in seen:
+            raise DatasetError(f"{d} is given twice (the same campaign folder): give each campaign once")
+        inside = [given for p, given in seen.items() if p in resolved.parents or resolved in p.parents]
+        if inside:
+            raise DatasetError(f"{d} and {inside[0]} are the same campaign (or one holds the other): give each "
+                               "campaign once")
+        seen[resolved] = str(d)
+
+
 def _one(args: tuple[str, Settings, bool]) -> tuple[str, GaitRows | None, str, int]:
     path, settings, recover = args
     try:
         rec = read_recording(path, recover=recover)
-        return path, extract_gait(rec, settings), "", len(rec.index)
+        rows = extract_gait(rec, settings)
+        rows.path = path
+        return path, rows, "", len(rec.index)
     except (RecordingError, ValueError, KeyError) as exc:
         return path, None, str(exc).splitlines()[0], 0
 
@@ -104,18 +132,123 @@ def _sha256(path: Path) -> str:
         return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
+def assign_runs(rows: list[GaitRows]) -> dict[str, dict[str, object]]:
+    """Key each row's run ("CAMPAIGN_ID DATE", the recordings of one folder and campaign id; " #2" where two runs
+    would share a key) into its gait, cycle and history rows; refuse the same campaign given twice (a copy: the same
+    gait recorded at the same moment in two folders). Returns the runs for meta.json."""
+    groups: dict[tuple[str, str], list[GaitRows]] = {}
+    for r in rows:
+        folder = str(Path(r.path).resolve().parent) if r.path else ""
+        groups.setdefault((folder, str(r.gait.get("campaign_id", ""))), []).append(r)
+    runs: dict[str, dict[str, object]] = {}
+    seen: dict[tuple[str, str, str], str] = {}
+    for (folder, campaign_id), members in sorted(groups.items(), key=lambda kv: _first_time(kv[1]) + kv[0][0]):
+        for r in members:
+            stamp = str(r.gait.get("start_time", ""))
+            fingerprint = (campaign_id, str(r.gait["gait_id"]), stamp)
+            if stamp and fingerprint in seen and seen[fingerprint] != folder:
+                raise DatasetError(f"{seen[fingerprint]} and {folder} hold the same campaign {campaign_id} (gait "
+                                   f"{r.gait['gait_id']} recorded at {stamp} is in both): give it once")
+            seen[fingerprint] = folder
+        date = _first_time(members)[:10] or "undated"
+        key, n = f"{campaign_id} {date}", 2
+        while key in runs:
+            key, n = f"{campaign_id} {date} #{n}", n + 1
+        runs[key] = {"campaign_id": campaign_id, "date": date, "source": folder, "gaits": len(members)}
+        for r in members:
+            r.gait["run"] = key
+            for c in r.cycles:
+                c["run"] = key
+            r.histories["run"] = np.full(len(r.histories.get("cycle", [])), key, dtype=object)
+    return runs
+
+
+def _first_time(members: list[GaitRows]) -> str:
+    stamps = sorted(str(r.gait.get("start_time", "")) for r in members if r.gait.get("start_time"))
+    return stamps[0] if stamps else ""
+
+
+def pool_runs(gait_runs: pd.DataFrame, cycles: pd.DataFrame, hist: pd.DataFrame,
+              ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame, int]:
+    """(gaits, gait_runs, cycles, histories, pooled): a gait of the same fin measured in several runs becomes one
+    gaits row under the first run's gait_id (every table uses it; gait_runs keeps each run's own as
+    `run_gait_id`): means and spreads over the used cycles of all its runs, cycles_used their sum, flags their union.
+    Its mean history (cycle -1) is pooled the same way. Within one run two rows of the same gait stay apart."""
+    gait_runs = gait_runs.copy()
+    gait_runs["run_gait_id"] = gait_runs["gait_id"]
+    if gait_runs.empty or gait_runs["run"].nunique() <= 1:
+        gaits = gait_runs.drop(columns=["run_gait_id"]).assign(runs=1)
+        return gaits, gait_runs, cycles, hist, 0
+    params = [c for c in GAIT_COLUMNS if c in gait_runs]
+    key = gait_runs[params].astype(float).round(6)
+    key[["material", "fin_id", "run"]] = gait_runs[["material", "fin_id", "run"]]
+    key["k"] = key.groupby(["run", "material", "fin_id", *params]).cumcount()
+    group = key.groupby(["material", "fin_id", *params, "k"], sort=False).ngroup()
+    canonical = gait_runs.groupby(group)["gait_id"].transform("first")
+    rename = {(r, g): c for r, g, c in zip(gait_runs["run"], gait_runs["gait_id"], canonical, strict=True)}
+    gait_runs["gait_id"] = canonical.to_numpy()
+    cycles, hist = cycles.copy(), hist.copy()
+    for df in (cycles, hist):
+        df["gait_id"] = [rename.get((r, g), g) for r, g in zip(df["run"], df["gait_id"], strict=True)]
+    rows, pooled = [], 0
+    for _, members in gait_runs.groupby(group, sort=False):
+        first = members.iloc[0].to_dict()
+        first.pop("run_gait_id")
+        first["runs"] = len(members)
+        if len(members) > 1:
+            pooled += 1
+            first.update(_pooled_row(members, cycles))
+        rows.append(first)
+    gaits = pd.DataFrame(rows)
+    multi = set(gaits.loc[gaits["runs"] > 1, "gait_id"])
+    hist = _pooled_histories(hist, multi)
+    return gaits, gait_runs, cycles, hist, pooled
+
+
+def _pooled_row(members: pd.DataFrame, cycles: pd.DataFrame) -> dict[str, object]:
+    gid = members["gait_id"].iloc[0]
+    c = cycles[(cycles["gait_id"] == gid) & cycles["run"].isin(set(members["run"])) & cycles["used"]]
+    out: dict[str, object] = dict(_means(c.to_dict("records")))
+    out["cycles_used"] = int(len(c))
+    flags = sorted({f for s in members["flags"] for f in str(s).split(",") if f})
+    out["flags"] = ",".join(flags)
+    out.update({f"flag_{name}": name in flags for name in FLAG_NAMES})
+    for col in ("truth_thrust_n", "truth_power_w"):
+        if col in members:
+            out[col] = float(np.nanmean(members[col].to_numpy(float))) if members[col].notna().any() else np.nan
+    out["run"] = "; ".join(members["run"])
+    out["cycle_source"] = ",".join(sorted(set(map(str, members.get("cycle_source", [])))))
+    return out
+
+
+def _pooled_histories(hist: pd.DataFrame, multi: set[str]) -> pd.DataFrame:
+    """Mean histories (cycle -1) of the gaits in `multi` recomputed over the used cycles of every run."""
+    if not multi or hist.empty:
+        return hist
+    pooled_gait = hist["gait_id"].isin(multi)
+    per_cycle = hist[pooled_gait & (hist["cycle"] >= 0)]
+    means = per_cycle.groupby(["material", "gait_id", "bin"], as_index=False, sort=True).agg(
+        campaign_id=("campaign_id", "first"), phase=("phase", "first"),
+        **{k: (k, "mean") for k in ("stroke_deg", "pitch_deg", "thrust_n", "power_w")})
+    means["cycle"], means["run"] = -1, POOLED_RUN
+    keep = hist[~(pooled_gait & (hist["cycle"] == -1))]
+    return pd.concat([keep, means[list(hist.columns)]], ignore_index=True)
+
+
 def write_dataset(out: Path, rows: list[GaitRows], sources: list[Path], settings: Settings, version: str) -> None:
-    """Write the three tables and meta.json into `out`, refusing to overwrite an existing dataset."""
+    """Write the four tables and meta.json into `out`, refusing to overwrite an existing dataset."""
     if out.exists() and any(out.iterdir()):
         raise DatasetError(f"{out}: already exists and is not empty; choose a new -o directory or remove it")
     if not rows:
         raise DatasetError("no usable recordings: nothing to write")
-    tmp = out.with_name(f".{out.name}.partial")
-    tmp.mkdir(parents=True, exist_ok=True)
-    gaits = pd.DataFrame([r.gait for r in rows])
+    runs = assign_runs(rows)
+    gait_runs = pd.DataFrame([r.gait for r in rows])
     cycles = pd.DataFrame([c for r in rows for c in r.cycles])
     hist = pd.concat([pd.DataFrame(r.histories) for r in rows], ignore_index=True)
-    for name, df in (("gaits", gaits), ("cycles", cycles), ("histories", hist)):
+    gaits, gait_runs, cycles, hist, pooled = pool_runs(gait_runs, cycles, hist)
+    tmp = out.with_name(f".{out.name}.partial")
+    tmp.mkdir(parents=True, exist_ok=True)
+    for name, df in (("gaits", gaits), ("cycles", cycles), ("histories", hist), ("gait_runs", gait_runs)):
         df.to_parquet(tmp / f"{name}.parquet", index=False)
     meta = {
         "format_version": FORMAT_VERSION,
@@ -124,6 +257,9 @@ def write_dataset(out: Path, rows: list[GaitRows], sources: list[Path], settings
         "sources": {str(p): _sha256(p) for p in sources},
         "tables": {name: _sha256(tmp / f"{name}.parquet") for name in TABLES},
         "flags": list(FLAG_NAMES),
+        "runs": runs,
+        "repeats": {"gaits_pooled": pooled, "how": "a gait measured in several runs of one fin is one gaits row: "
+                                                  "means and spreads over the used cycles of every run"},
     }
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
     if out.exists():
@@ -172,6 +308,47 @@ def read_table(directory: str | Path, name: str) -> pd.DataFrame:
     return df
 
 
+#: value -> its cycle-to-cycle spread column in gait_runs (the repeatability table's two quantities)
+REPEAT_VALUES = {"thrust_n": "thrust_std_n", "power_w": "power_std_w"}
+
+
+def repeatability(directory: str | Path) -> pd.DataFrame:
+    """Per gait measured in two runs or more (gait_runs.parquet): for thrust and power, the run-to-run spread (sd
+    of the run means), the cycle-to-cycle spread (pooled within-run sd), and their ratio to what cycle noise alone
+    would give the run means (cycle sd / sqrt(cycles per run)): about 1 when runs agree within the noise, well
+    above 1 when the fin or bench changed between runs. Empty for a dataset of one run (or made before runs)."""
+    path = Path(directory) / "gait_runs.parquet"
+    read_meta(directory)
+    if not path.exists():
+        return pd.DataFrame()
+    try:
+        g = pd.read_parquet(path)
+    except Exception as exc:  # pyarrow raises several kinds for a damaged file
+        raise DatasetError(f"{path}: unreadable Parquet ({type(exc).__name__}); re-run `finbench extract`") from None
+    if "run" not in g or g.empty:
+        return pd.DataFrame()
+    rows = []
+    for (material, gait_id), m in g.groupby(["material", "gait_id"], sort=True):
+        if m["run"].nunique() < 2:
+            continue
+        row: dict[str, object] = {"material": material, "gait_id": gait_id, "runs": int(m["run"].nunique()),
+                                  "cycles": int(m["cycles_used"].sum())}
+        n = max(float(m["cycles_used"].mean()), 1.0)
+        for value, spread in REPEAT_VALUES.items():
+            name = value.rsplit("_", 1)[0]
+            unit = value.rsplit("_", 1)[1]
+            run_sd = float(m[value].std(ddof=1))
+            cycle_sd = float(np.sqrt(np.nanmean(m[spread].to_numpy(float) ** 2)))
+            row[f"{name}_run_sd_{unit}"] = run_sd
+            row[f"{name}_cycle_sd_{unit}"] = cycle_sd
+            row[f"{name}_ratio"] = run_sd / (cycle_sd / np.sqrt(n)) if cycle_sd > 0 else np.nan
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    if out.empty:
+        return out
+    return out.sort_values(["material", "thrust_ratio"], ascending=[True, False]).reset_index(drop=True)
+
+
 def summary(directory: str | Path) -> pd.DataFrame:
     """Per material: gait count, flagged count, thrust and power ranges, max figure of merit inputs."""
     g = read_table(directory, "gaits")
@@ -185,5 +362,7 @@ def summary(directory: str | Path) -> pd.DataFrame:
         "power_min_w": grouped["power_w"].min(),
         "power_max_w": grouped["power_w"].max(),
         "thrust_std_median_n": grouped["thrust_std_n"].median(),
+        "runs": grouped["run"].apply(lambda s: len({r for v in s for r in str(v).split("; ") if r}))
+        if "run" in g else 1,
     })
-    return out.astype({"gaits": int, "backward": int, "flagged": int}).replace({np.nan: None})
+    return out.astype({"gaits": int, "backward": int, "flagged": int, "runs": int}).replace({np.nan: None})

@@ -45,6 +45,7 @@ class GaitRows:
     gait: dict[str, Any]
     cycles: list[dict[str, Any]]
     histories: dict[str, np.ndarray]
+    path: str = ""  #: the recording it came from (its folder is the run: analysis.dataset.assign_runs)
 
 
 def _identity(rec: Recording) -> dict[str, Any]:
@@ -58,6 +59,7 @@ def _identity(rec: Recording) -> dict[str, Any]:
         **{k: float(g.get(k, np.nan)) for k in GAIT_KEYS},
         "direction": int(as_direction(g.get("direction", 0))),
         "cycles_requested": int(g.get("cycles", 0)),
+        "start_time": str(meta.get("start_time", "")),
     }
     row["attainable"] = bool(attainable(row["frequency_hz"], row["stroke_amplitude_deg"], row["pitch_amplitude_deg"]))
     return row

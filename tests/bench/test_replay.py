@@ -85,13 +85,16 @@ def test_replayed_campaign_gives_the_same_recordings_and_dataset(tmp_path: Path,
     for src, dst in ((campaign, tmp_path / "ds-original"), (out, tmp_path / "ds-replayed")):
         e = finbench("extract", str(src), "-o", str(dst))
         assert e.returncode == 0, e.stderr[-2000:]
+    # the same data; only when it was recorded differs (start_time, and the run key "CAMPAIGN_ID DATE" from it)
+    when = ["run", "start_time"]
     a = pd.read_parquet(tmp_path / "ds-original" / "gaits.parquet").sort_values("gait_id").reset_index(drop=True)
     b = pd.read_parquet(tmp_path / "ds-replayed" / "gaits.parquet").sort_values("gait_id").reset_index(drop=True)
     assert len(a) == n and a["thrust_n"].notna().all()
-    pd.testing.assert_frame_equal(a, b)
+    assert all(r.startswith(f"{c} ") for df in (a, b) for r, c in zip(df.run, df.campaign_id, strict=True))
+    pd.testing.assert_frame_equal(a.drop(columns=when), b.drop(columns=when))
     for table in ("cycles", "histories"):
-        ca = pd.read_parquet(tmp_path / "ds-original" / f"{table}.parquet")
-        cb = pd.read_parquet(tmp_path / "ds-replayed" / f"{table}.parquet")
+        ca = pd.read_parquet(tmp_path / "ds-original" / f"{table}.parquet").drop(columns=["run"])
+        cb = pd.read_parquet(tmp_path / "ds-replayed" / f"{table}.parquet").drop(columns=["run"])
         assert ca.groupby("gait_id").size().to_dict() == cb.groupby("gait_id").size().to_dict()
         pd.testing.assert_frame_equal(ca, cb)
 
