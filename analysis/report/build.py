@@ -104,7 +104,8 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
                           fig_dir / f"{name}_fom_offsets.png")),
         ]
         text = [f"Source: {src.label}. Axes are commanded amplitudes; the white dashed lines are Eq. 1's limits "
-                f"({describe()}): the attainable region lies below and left of them."]
+                f"({describe()}): the attainable region lies below and left of them.",
+                _frequencies_chosen(inp, grid is not None, f, [float(x) for x in freqs], o0, f15)]
         if grid is not None:
             text.append("Model contours: thrust and power predicted for every 1° of stroke and pitch; v for the "
                         "figure of merit from the measured stroke amplitude interpolated from the dataset "
@@ -122,6 +123,45 @@ def _figures(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> t
                         f"{os_[0]:g}-{os_[-1]:g}° are extrapolation, not interpolation.")
         sections.append(Section(f"Contours ({name})", text, [], paths))
     return sections, notes
+
+
+def _frequencies_chosen(inp: ReportInputs, model: bool, f: float, rows: list[float], o0: float, f15: float) -> str:
+    """The sentence that says which frequencies these figures show, and why."""
+    asked = f"{inp.frequency_hz:g} Hz"
+    if model:
+        return (f"Frequencies chosen: the 3 x 3 contours at {f:g} Hz (the report's --frequency); the frequency "
+                f"figure's rows at {', '.join(f'{x:g}' for x in rows)} Hz and the offset figure at {f15:g} Hz (the "
+                "paper's figures: a model can be evaluated at any frequency, so its figures use the paper's exactly; "
+                "the measured figures take the nearest measured frequency instead).")
+    why = "the report's --frequency" if np.isclose(f, inp.frequency_hz) else f"the measured frequency nearest {asked}"
+    why15 = ("the paper's offset figure frequency" if np.isclose(f15, OFFSET_FIGURE_FREQUENCY_HZ)
+             else f"the measured frequency nearest the paper's {OFFSET_FIGURE_FREQUENCY_HZ:g} Hz")
+    return (f"Frequencies chosen: the 3 x 3 contours at {f:g} Hz ({why}); the frequency figure's rows at every "
+            f"measured frequency with gaits at SPO {o0:g}° ({', '.join(f'{x:g}' for x in rows)} Hz); the offset "
+            f"figure at {f15:g} Hz ({why15}).")
+
+
+def _repeatability(inp: ReportInputs) -> Section:
+    """Run-to-run against cycle-to-cycle spread per gait measured in several runs (analysis.dataset)."""
+    from analysis.dataset import DatasetError, repeatability
+
+    try:
+        table = repeatability(inp.dataset)
+    except DatasetError as exc:
+        return Section("Repeatability", [f"Not computed: {exc}"], [], [])
+    runs = inp.meta.get("runs", {})
+    if table.empty:
+        return Section("Repeatability", [f"Every gait of this dataset was measured in one run ({len(runs) or 1} "
+                                         "run(s) in all): run-to-run repeatability cannot be judged. Extract two "
+                                         "campaigns of the same fin into one dataset to see it."], [], [])
+    text = [f"{len(table)} gaits were measured in more than one run ({'; '.join(runs)}). Their rows in the other "
+            "tables pool every run's used cycles. Per gait: the run-to-run spread (standard deviation of the run "
+            "means), the cycle-to-cycle spread (pooled within-run standard deviation), and their ratio to what "
+            "cycle noise alone would give the run means (cycle sd / sqrt(cycles per run)): about 1 when the runs "
+            "agree within the noise, well above 1 when the fin or the bench changed between runs.",
+            f"Median ratio: thrust {table.thrust_ratio.median():.2f}, power {table.power_ratio.median():.2f}."]
+    return Section("Repeatability", text, [("Run-to-run against cycle-to-cycle spread",
+                                            tables.repeatability_view(table))], [])
 
 
 def _sections(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> tuple[list[Section],
@@ -144,6 +184,7 @@ def _sections(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> 
                                    ("By thrust", tables.best_gaits(inp.gaits, "thrust_n"))], []),
         Section("Quality flags", ["Gaits per flag (docs/extraction.md); flagged gaits stay in every table and figure."],
                 [("", tables.flag_counts(inp.gaits))], []),
+        _repeatability(inp),
     ]
     if inp.evaluation is not None:
         model_tables = [("Model table", tables.evaluation_view(inp.evaluation))]

@@ -143,9 +143,13 @@ def _grid(source: Source, materials: list[str], rows: list[tuple[str, float, flo
           shared_scale: bool) -> Figure:
     """rows x materials panels; each row is (metric, frequency, offset, row label)."""
     # a fixed layout: matplotlib's constrained layout would double the drawing time of these many-panel figures
-    width, height = 4.2 * len(materials) + 2.2, 3.4 * len(rows) + 0.9
+    # the suptitle's lines set the top margin (0.18 in per 10 pt line below 0.08 in, then 0.32 in for the first
+    # row's panel titles), so a narrow one-fin figure with a wrapped source label never runs into them
+    head = [title, *textwrap.wrap(source.label, int(38 * len(materials) + 20))]
+    top_in = 0.08 + 0.18 * len(head) + 0.32
+    width, height = 4.2 * len(materials) + 2.2, 3.4 * len(rows) + 0.15 + top_in
     fig, axes = plt.subplots(len(rows), len(materials), figsize=(width, height), squeeze=False,
-                             gridspec_kw={"left": 0.6 / width, "right": 1 - 1.0 / width, "top": 1 - 0.75 / height,
+                             gridspec_kw={"left": 0.6 / width, "right": 1 - 1.0 / width, "top": 1 - top_in / height,
                                           "bottom": 0.85 / height, "hspace": 0.42, "wspace": 0.27})
     slices = [[source.at(m, f, o) for m in materials] for _, f, o, _ in rows]
     all_levels = _levels([s[metric] for (metric, *_), row in zip(rows, slices, strict=True) for s in row])
@@ -164,8 +168,7 @@ def _grid(source: Source, materials: list[str], rows: list[tuple[str, float, flo
     handles, labels = axes[0, 0].get_legend_handles_labels()
     if handles:  # Eq. 1's limit, and the measured gaits on model contours
         fig.legend(handles[:2], labels[:2], loc="lower center", fontsize=8, facecolor="0.6", ncols=2)
-    chars = int(38 * len(materials) + 20)
-    fig.suptitle("\n".join([title, *textwrap.wrap(source.label, chars)]), fontsize=10, y=1 - 0.08 / height, va="top")
+    fig.suptitle("\n".join(head), fontsize=10, y=1 - 0.08 / height, va="top")
     return fig
 
 

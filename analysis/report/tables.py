@@ -1,4 +1,5 @@
-"""The report's tables: best gaits, material comparison, quality-flag summary, forward-model table and model cards."""
+"""The report's tables: best gaits, material comparison, quality-flag summary, repeatability across runs,
+forward-model table and model cards."""
 
 from __future__ import annotations
 
@@ -68,6 +69,20 @@ def flag_counts(gaits: pd.DataFrame) -> pd.DataFrame:
         row.update({name: sum(name in s for s in sets) for name in names})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+REPEATABILITY_VIEW = {"material": "material", "gait_id": "gait", "runs": "runs", "cycles": "cycles",
+                      "thrust_run_sd_n": "thrust run sd (N)", "thrust_cycle_sd_n": "thrust cycle sd (N)",
+                      "thrust_ratio": "thrust ratio", "power_run_sd_w": "power run sd (W)",
+                      "power_cycle_sd_w": "power cycle sd (W)", "power_ratio": "power ratio"}
+
+
+def repeatability_view(table: pd.DataFrame) -> pd.DataFrame:
+    """analysis.dataset.repeatability for people: per gait measured in several runs, the run-to-run and
+    cycle-to-cycle spreads of thrust and power and their ratio (materials by label, largest thrust ratio first)."""
+    out = table[[c for c in REPEATABILITY_VIEW if c in table.columns]].rename(columns=REPEATABILITY_VIEW).copy()
+    out["material"] = out["material"].map(material_label)
+    return out.reset_index(drop=True)
 
 
 def evaluation_table(models: Path, dataset: Path) -> pd.DataFrame:
