@@ -12,6 +12,7 @@ from analysis.closed_loop.controller import DEFAULT_GAINS, ControllerGains, Miss
 from analysis.closed_loop.vehicle import DEFAULT_VEHICLE, VehicleParams, VehicleState, step
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import Weights
+from analysis.inverse.risk import Z90
 from analysis.inverse.search import Selector
 
 
@@ -102,16 +103,33 @@ def run_closed_loop(mission: Mission, selector: Selector, plant: Plant, weights:
     return records
 
 
+def expected_error(bias: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """E|X| for X ~ N(bias, sigma^2) (the folded normal's mean): the thrust error a model with intervals predicts
+    for a cycle whose predicted thrust misses the request by `bias`; |bias| where sigma is 0 or unknown."""
+    from scipy.stats import norm
+
+    b, s = np.abs(np.asarray(bias, float)), np.nan_to_num(np.asarray(sigma, float))
+    safe = np.where(s > 0, s, 1.0)
+    folded = safe * np.sqrt(2 / np.pi) * np.exp(-0.5 * (b / safe) ** 2) + b * (1 - 2 * norm.cdf(-b / safe))
+    return np.where(s > 0, folded, b)
+
+
 def summary(records: list[CycleRecord], mission: Mission) -> dict[str, float]:
-    """Means of the predicted and measured thrust losses, L_K, L_P, and the last cycle's tracking error."""
+    """Means of the predicted and measured thrust losses, the thrust error the model's 90 % intervals predict
+    (expected_error: 0 width for a model without intervals gives the predicted loss), L_K, L_P, and the last
+    cycle's tracking error."""
     arr = {k: np.array([getattr(r, k) for r in records]) for k in
-           ("loss_thrust", "measured_loss_thrust", "loss_kinematic", "loss_power", "measured_power_w")}
+           ("loss_thrust", "measured_loss_thrust", "loss_kinematic", "loss_power", "measured_power_w",
+            "predicted_thrust_n", "request_n", "predicted_thrust_lo_n", "predicted_thrust_hi_n")}
     last = records[-1]
     err = last.reference - (last.position_m if mission.kind == "position" else last.speed_m_s)
     return {
         "cycles": float(len(records)),
         "mean_predicted_loss_thrust_n": float(arr["loss_thrust"].mean()),
         "mean_measured_loss_thrust_n": float(arr["measured_loss_thrust"].mean()),
+        "mean_predicted_error_thrust_n": float(expected_error(
+            arr["predicted_thrust_n"] - arr["request_n"],
+            (arr["predicted_thrust_hi_n"] - arr["predicted_thrust_lo_n"]) / (2 * Z90)).mean()),
         "mean_loss_kinematic": float(arr["loss_kinematic"].mean()),
         "mean_predicted_power_w": float(arr["loss_power"].mean()),
         "mean_measured_power_w": float(arr["measured_power_w"].mean()),

@@ -82,3 +82,13 @@ def test_the_cli_refuses_to_fly_into_a_run_it_would_overwrite(tmp_path):
     assert "already holds a closed-loop run" in again.output and "cycles.csv" in again.output
     after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (tmp_path / "run").iterdir()}
     assert after == before
+
+
+def test_the_predicted_error_is_the_mean_absolute_miss_under_the_interval() -> None:
+    from analysis.closed_loop.loop import expected_error
+
+    rng = np.random.default_rng(0)
+    for bias, sigma in ((0.0, 0.04), (0.05, 0.02), (-0.1, 0.3)):
+        draws = np.abs(bias + sigma * rng.standard_normal(200_000))
+        assert expected_error(np.array([bias]), np.array([sigma]))[0] == pytest.approx(draws.mean(), rel=0.01)
+    assert expected_error(np.array([-0.2]), np.array([0.0]))[0] == pytest.approx(0.2)  # no interval: |bias|
