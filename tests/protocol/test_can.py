@@ -95,6 +95,9 @@ def test_lost_or_corrupted_segment_is_counted_never_delivered_wrong(payload: byt
     out = [r.feed(f.can_id, f.data, 0) for f in bad + follow]
     delivered = [o for o in out if o is not None]
     assert delivered == [can.frame_bytes(m.Ack.TYPE, 4, m.Ack(1, 2).encode())]
+    # a lost last segment followed only by single-frame messages (which never disturb a reassembly) is counted
+    # when the reassembly times out
+    r.poll(r.timeout_us)
     assert sum(r.errors.values()) >= 1
 
 
