@@ -82,10 +82,12 @@ def compare(a: Path, b: Path) -> int:
             ta = pd.read_parquet(ds / f"{table}.parquet")
             tb = pd.read_parquet(b / "datasets" / ds.name / f"{table}.parquet")
             drop = [c for c in ta.columns if c in VOLATILE]
+            added = [c for c in tb.columns if c not in ta.columns]  # new columns: reported, the old compared
             try:
-                pd.testing.assert_frame_equal(ta.drop(columns=drop), tb.drop(columns=drop, errors="ignore"),
+                pd.testing.assert_frame_equal(ta.drop(columns=drop), tb[list(ta.columns)].drop(columns=drop),
                                               check_exact=True)
-                print(f"same      {ds.name}/{table}.parquet ({len(ta)} rows x {ta.shape[1]} columns)")
+                extra = f"; new columns: {', '.join(added)}" if added else ""
+                print(f"same      {ds.name}/{table}.parquet ({len(ta)} rows x {ta.shape[1]} columns{extra})")
             except AssertionError as exc:
                 bad += 1
                 print(f"DIFFERENT {ds.name}/{table}.parquet: {str(exc).splitlines()[0]}")
