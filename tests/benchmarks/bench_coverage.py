@@ -1,15 +1,19 @@
 """Benchmark: coverage of the calibrated 90 % prediction intervals on the paper's holdout (issue 16, acceptance).
 
     python tests/benchmarks/bench_coverage.py CACHE [--materials rigid,pdms-1-10,pdms-1-20] [--lstm]
-                                                    [--record-only] [--calibration random,levels]
+                                                    [--record-only] [--calibration planes,random]
+                                                    [--fraction 0.15] [--members 5] [--beta 0,0.3,1,inf]
 
 For each fin: record the paper's table WITH backward twins (1,728 gaits) from sim://MATERIAL?seed=1&speed=max with
 the real `finbench run` (one fin at a time: parallel runs on two cores lose samples), extract it, then train a
 5-DNN ensemble (and with --lstm the single LSTM) on the training split, calibrate it (docs/models.md, "Prediction
 intervals") and print, per target, the 90 % interval coverage, mean width and (ensembles) the spread-vs-error
-Spearman correlation on the holdout (domain.tables.in_holdout) and the test split. Target: 88-92 % on the holdout
-for every fin, thrust and power. CACHE keeps the campaigns, datasets and models: a rerun trains and measures only
-(delete CACHE/models to retrain). Figures are printed, never asserted.
+Spearman correlation on the holdout (domain.tables.in_holdout, also split by how many holdout planes a gait lies
+on) and the test split. Target: 88-92 % on the holdout for every fin, thrust and power. --beta also prints the
+holdout coverage had the ensemble's spread floor been another multiple of the median spread (from the card's
+stored residuals and spreads, no retraining). CACHE keeps the campaigns, datasets and models
+(CACHE/models/SCHEME-FRACTION): a rerun measures only (delete that folder to retrain). Figures are printed, never
+asserted. Measured table: docs/models.md, "Coverage on the simulated campaigns".
 """
 
 from __future__ import annotations
