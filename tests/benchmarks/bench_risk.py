@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from analysis.closed_loop.device_plant import DevicePlant  # noqa: E402
 from analysis.inverse import Selector, Weights  # noqa: E402
-from analysis.inverse.forward import load_forward_model  # noqa: E402
+from analysis.inverse.forward import load_forward_model, reachable_thrust  # noqa: E402
 from analysis.inverse.risk import Risk  # noqa: E402
 from analysis.inverse.threads import decision_threads  # noqa: E402
 from analysis.sweep import REQUESTS_DROPPED, REST_GAIT, request_set  # noqa: E402
@@ -87,12 +87,19 @@ def main() -> None:
     ap.add_argument("--kappas", default="0,0.5,1,2", help="kappa = 0 first: the reference")
     ap.add_argument("--weights", default="0.8,0,0.2")
     ap.add_argument("--seed", type=int, default=2025)
+    ap.add_argument("--unreachable", action="store_true",
+                    help="fly requests past the reachable thrust as drawn (their error is the fin's, not the model's)")
     args = ap.parse_args()
     models = args.models or build(args.work, args.family, args.ensemble)
     decision_threads(1)
     model = load_forward_model(str(models), MATERIAL, args.family)
     decision_threads(1)  # torch is loaded now
     requests = request_set("normal", args.seed, args.cycles + REQUESTS_DROPPED)
+    if not args.unreachable:  # as the closed loop's controller does: a request past the reachable thrust is clipped
+        lo, hi = reachable_thrust(Selector(model, "gps").model)
+        print(f"requests clipped to the reachable {lo:+.3f} .. {hi:+.3f} N "
+              f"({int(np.sum((requests < lo) | (requests > hi)))} of {len(requests)})")
+        requests = np.clip(requests, lo, hi)
     weights = Weights.parse(args.weights)
     device = f"sim://{MATERIAL}?seed={args.seed}&speed=max"
     print(f"{args.cycles} requests (normal set, seed {args.seed}), weights {args.weights}, {models}")
