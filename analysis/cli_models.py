@@ -127,9 +127,9 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
             except (DatasetError, FileExistsError) as exc:
                 raise _fail(exc) from None
             tm, hm = report["metrics"]["test"], report["metrics"]["holdout"]
-            click.echo(f"  {names[f]:8s} test {tm['thrust_mae_n']:.4f} N {tm['power_mae_w']:.4f} W | holdout "
-                       f"{hm['thrust_mae_n']:.4f} N {hm['power_mae_w']:.4f} W | {time.perf_counter() - t0:6.1f} s "
-                       f"-> {card}")
+            click.echo(f"  {names[f]:8s} MAE test ({counts['test']} gaits) {tm['thrust_mae_n']:.4f} N "
+                       f"{tm['power_mae_w']:.4f} W | holdout ({counts['holdout']}) {hm['thrust_mae_n']:.4f} N "
+                       f"{hm['power_mae_w']:.4f} W | {time.perf_counter() - t0:6.1f} s -> {card}")
 
 
 @click.command()

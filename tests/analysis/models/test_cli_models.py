@@ -23,6 +23,7 @@ def cheap_models(tmp_path_factory, dataset_dir):
     res = CliRunner().invoke(main, ["train", str(dataset_dir), "-f", "linear,quartic", "-o", str(out), "-q"])
     assert res.exit_code == 0, res.output
     assert "holdout 978, train" in res.output and "linear.json" in res.output
+    assert "MAE test (" in res.output and "holdout (978)" in res.output  # the figures say what and on how many
     return out
 
 
