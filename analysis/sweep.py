@@ -18,6 +18,7 @@ from analysis.inverse.forward import ForwardModel, load_forward_model
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes
 from analysis.inverse.risk import Risk
 from analysis.inverse.search import SearchConfig, Selector
+from analysis.inverse.threads import decision_threads
 from domain.materials import MATERIALS
 
 REQUESTS_DRAWN, REQUESTS_DROPPED = 1010, 10
@@ -133,27 +134,13 @@ def run_chunk(spec: SweepSpec, chunk: Chunk) -> dict[str, Any]:
     key = (spec.models, chunk.material, spec.family)
     if key not in _MODELS:
         _MODELS[key] = load_forward_model(spec.models, chunk.material, spec.family)
-    _one_thread()  # after the load: torch is imported by then, and gets its one thread
+    decision_threads(1)  # after the load, so torch is imported and pinned; the workers are the parallelism
     selector = Selector(_MODELS[key], spec.algorithm, spec.steps, spec.config, risk=spec.risk)
     requests = request_set(chunk.request_set, spec.seed, spec.requests_drawn)
     rows = run_sequences(selector, requests, weight_grid(spec.weight_step)[chunk.first:chunk.stop], spec.seed)
     for r in rows:
         r.update(material=chunk.material, request_set=chunk.request_set)
     return {"key": chunk.key(spec), "rows": rows}
-
-
-def _one_thread() -> None:
-    """Pin torch (if loaded) and numpy's BLAS to one thread: workers are the parallelism."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import sys
-
-    from analysis.inverse.threads import single_thread_blas
-
-    single_thread_blas()
-
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(1)
 
 
 def read_results(path: Path) -> dict[str, list[dict]]:

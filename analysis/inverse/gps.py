@@ -16,7 +16,7 @@ import numpy as np
 
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import StepSizes
-from analysis.inverse.risk import Guarded, for_search, pessimistic
+from analysis.inverse.risk import assess, for_search, pessimistic
 from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
 from domain.attainable import PITCH_LIMIT, STROKE_LIMIT
 
@@ -49,7 +49,7 @@ class Table:
         """Predict the table once (in batches of TABLE_CHUNK: bounds the LSTM's activation memory)."""
         kin = coarse_table(axes)
         gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
-        parts = [_assess(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
+        parts = [assess(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
         thrust, power, penalty, excluded = (np.concatenate([part[j] for part in parts]) for j in range(4))
         bad = ~(np.isfinite(thrust) & np.isfinite(power) & np.isfinite(penalty))
         if bad.any():
@@ -294,16 +294,6 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         active = active[mesh[active] >= mesh_min]
 
     return pts.best(evaluations, calls)
-
-
-def _assess(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(thrust, power for the loss, thrust penalty, excluded) of gaits (the table keeps exclusions apart from a
-    broken model's non-finite predictions)."""
-    if isinstance(model, Guarded):
-        return model.assess(gaits)
-    t, p = model.predict(gaits)
-    t = np.asarray(t, float)
-    return t, np.asarray(p, float), np.zeros_like(t), np.zeros(len(t), bool)
 
 
 def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:

@@ -108,14 +108,20 @@ class Guarded:
         return t, p + k * sp, k * st, self.excluded(gaits, p, st, sp)
 
 
-def for_search(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(thrust, power, thrust penalty) of gaits as the search compares them: excluded gaits get a NaN thrust."""
+def assess(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(thrust, power for the loss, thrust penalty, excluded) of gaits: a Guarded model's assessment, or a plain
+    model's predictions with no penalty and nothing excluded."""
     if isinstance(model, Guarded):
-        t, p, pen, out = model.assess(gaits)
-        return np.where(out, np.nan, t), p, pen
+        return model.assess(gaits)
     t, p = model.predict(gaits)
     t = np.asarray(t, float)
-    return t, np.asarray(p, float), np.zeros_like(t)
+    return t, np.asarray(p, float), np.zeros_like(t), np.zeros(len(t), bool)
+
+
+def for_search(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(thrust, power, thrust penalty) of gaits as the search compares them: excluded gaits get a NaN thrust."""
+    t, p, pen, out = assess(model, gaits)
+    return (np.where(out, np.nan, t) if out.any() else t), p, pen
 
 
 def pessimistic(thrust: np.ndarray, penalty: np.ndarray, target: np.ndarray | float) -> np.ndarray:

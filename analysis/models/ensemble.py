@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from analysis.models.base import ForwardNet
-from analysis.models.neural import DenseFastPath
+from analysis.models.neural import DenseFastPath, activate_
 
 #: how an ensemble's file and name spell it: '<family>-ens<N>' (MODELS/<material>/dnn-ens5.{pt,json})
 ENSEMBLE_TAG = "-ens"
@@ -99,11 +99,7 @@ class StackedDense:
         """(N, 5) float32 -> (M, N, 2) thrust (N) and power (W) of every member."""
         h = (raw - self.x_mean) / self.x_std  # (M, N, 5) by broadcasting
         for w, b, act in self.layers:
-            h = torch.baddbmm(b, h, w)
-            if act == "silu":
-                torch.nn.functional.silu(h, inplace=True)
-            elif act == "relu":
-                torch.relu_(h)
+            h = activate_(torch.baddbmm(b, h, w), act)
         return h.mul_(self.y_std).add_(self.y_mean)
 
 

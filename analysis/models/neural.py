@@ -98,6 +98,15 @@ class LSTM(ForwardNet):
         return self.history_normalised(self.normalise_x(raw), raw) * self.y_std + self.y_mean
 
 
+def activate_(h: torch.Tensor, act: str | None) -> torch.Tensor:
+    """A dense layer's activation ('silu', 'relu' or none) in place; returns h (the fast paths' one rule)."""
+    if act == "silu":
+        torch.nn.functional.silu(h, inplace=True)
+    elif act == "relu":
+        torch.relu_(h)
+    return h
+
+
 class DenseFastPath:
     """The forward pass of a dense family (MLP, DNN: Linear layers with ReLU/SiLU between) with the fewest torch
     dispatches: one addmm per layer on pre-transposed weights, in-place activations, no nn.Module calls.
@@ -141,9 +150,5 @@ class DenseFastPath:
         """(N, 5) float32 raw gait values -> (N, 2) thrust (N) and power (W)."""
         h = (raw - self.x_mean) / self.x_std
         for w, b, act in self.layers:
-            h = torch.addmm(b, h, w)
-            if act == "silu":
-                torch.nn.functional.silu(h, inplace=True)
-            elif act == "relu":
-                torch.relu_(h)
+            h = activate_(torch.addmm(b, h, w), act)
         return h.mul_(self.y_std).add_(self.y_mean)
