@@ -13,6 +13,7 @@ from analysis.inverse.losses import (
     signed_kinematics,
     thrust_loss,
 )
+from analysis.inverse.risk import Guarded, Risk, for_search, validity_of
 from analysis.inverse.space import BACKWARD, FORWARD, attainable
 
 #: the paper's interpolation grid axes (domain.tables has the same): amplitudes 0-55 by 1 deg,
@@ -37,9 +38,12 @@ class BruteForce:
     def __init__(self, model: ForwardModel, steps: StepSizes = DEFAULT_STEPS, objective: str = "thrust",
                  chunk: int = 65536) -> None:
         self.gaits = dense_feasible_grid()
-        parts = [model.predict(self.gaits[i:i + chunk]) for i in range(0, len(self.gaits), chunk)]
-        self.thrust = np.concatenate([np.asarray(t, float) for t, _ in parts])
-        self.power = np.concatenate([np.asarray(p, float) for _, p in parts])
+        # the search's feasible set: a model with a validity domain is searched inside it (Selector's default), so
+        # its excluded gaits (NaN thrust: +inf loss) are excluded here too
+        guarded = Guarded(model, Risk()) if validity_of(model) is not None else model
+        parts = [for_search(guarded, self.gaits[i:i + chunk]) for i in range(0, len(self.gaits), chunk)]
+        self.thrust = np.concatenate([t for t, _, _ in parts])
+        self.power = np.concatenate([p for _, p, _ in parts])
         self.steps, self.objective = steps, objective
 
         self.scaled = signed_kinematics(self.gaits) / steps.as_array()

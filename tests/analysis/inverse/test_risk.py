@@ -122,3 +122,13 @@ def test_pessimistic_thrust_adds_the_penalty_to_the_thrust_error(thrust: float, 
                                                                  target: float) -> None:
     t = pessimistic(np.array([thrust]), np.array([penalty]), target)[0]
     assert abs(target - t) == pytest.approx(abs(target - thrust) + penalty, abs=1e-9)
+
+
+def test_the_brute_force_reference_searches_the_same_feasible_set() -> None:
+    from analysis.inverse.brute import BruteForce
+
+    brute = BruteForce(SpreadModel(Domain()))
+    gait, loss = brute.optimum(np.array([1.5, 30, 25, 0, 1]), 3.0, Weights(1, 0, 0))
+    assert gait[4] == 0 and gait[1] <= 45.0 and np.isfinite(loss)
+    free, _ = BruteForce(SpreadModel(None)).optimum(np.array([1.5, 30, 25, 0, 1]), 3.0, Weights(1, 0, 0))
+    assert free[1] > 45.0  # unrestricted, the optimum lies outside that domain
