@@ -3,11 +3,20 @@
 Extraction reads the default topic set fast; `wire=True` adds every raw byte chunk with its host log time (replay),
 `validate=True` reads every message and checks the counts against the file's summary (the bench's integrity check),
 `recover=True` reads a truncated file as far as its last complete chunk.
+
+Every read checks the file's CRCs first (docs/reliability.md, "Integrity"): the data-section CRC (DataEnd) and the
+summary CRC (Footer) over the whole file, then each chunk's CRC as the mcap library decompresses it
+(`validate_crcs=True`). A CRC of 0 means "not computed" (MCAP's rule; recordings made before the data-section CRC
+was switched on have 0 there and are checked by their chunk and summary CRCs). A damaged file is one RecordingError
+line naming the file and what is wrong, never a decoder's traceback.
 """
 
 from __future__ import annotations
 
+import io
 import json
+import struct
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from itertools import chain
@@ -15,8 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
+from mcap.stream_reader import CRCValidationError
 from mcap_protobuf.decoder import DecoderFactory
 
 from domain.recording import FORMAT_VERSION, METADATA_NAME
@@ -153,12 +162,46 @@ def _samples(blocks: list[Any]) -> tuple[np.ndarray, np.ndarray, dict[str, np.nd
     return index[order], (t0 + offset * period)[order], {k: v[order] for k, v in raw.items()}
 
 
-def _check_magic(path: Path) -> None:
-    size = path.stat().st_size
-    with open(path, "rb") as fh:
-        head = fh.read(len(MCAP_MAGIC))
-        fh.seek(max(0, size - len(MCAP_MAGIC)))
-        tail = fh.read()
+#: MCAP record sizes: Footer (opcode, length, summary_start, summary_offset_start, summary_crc), DataEnd (+ crc)
+FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+DATA_END_SIZE = 1 + 8 + 4
+OP_FOOTER, OP_DATA_END = 0x02, 0x0F
+
+
+def _damaged(path: Path, what: str) -> RecordingError:
+    return RecordingError(f"{path}: damaged recording ({what}); restore it from a backup or re-run this gait")
+
+
+def check_crcs(path: Path, data: bytes) -> None:
+    """Check the whole-file CRCs of a complete MCAP file held in `data`: the summary CRC in the Footer and the
+    data-section CRC in DataEnd (each where the writer computed one, i.e. not 0). Raises RecordingError."""
+    size = len(data)
+    footer_at = size - len(MCAP_MAGIC) - FOOTER_SIZE
+    if footer_at < len(MCAP_MAGIC) or data[footer_at] != OP_FOOTER:
+        raise _damaged(path, "no footer record before the closing magic")
+    length, summary_start, _offsets, summary_crc = struct.unpack_from("<QQQI", data, footer_at + 1)
+    if length != FOOTER_SIZE - 9 or (summary_start and not len(MCAP_MAGIC) <= summary_start <= footer_at):
+        raise _damaged(path, "footer fields out of range")
+    summary_from = summary_start or footer_at
+    if summary_crc and zlib.crc32(memoryview(data)[summary_from:size - len(MCAP_MAGIC) - 4]) != summary_crc:
+        raise _damaged(path, "summary CRC mismatch")
+    data_end_at = summary_from - DATA_END_SIZE
+    if data_end_at < len(MCAP_MAGIC) or data[data_end_at] != OP_DATA_END:
+        raise _damaged(path, "no DataEnd record where the summary starts")
+    (data_crc,) = struct.unpack_from("<I", data, data_end_at + 9)
+    if data_crc and zlib.crc32(memoryview(data)[:data_end_at]) != data_crc:
+        raise _damaged(path, "data section CRC mismatch")
+
+
+def _check_magic(path: Path, data: bytes | None = None) -> None:
+    if data is None:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+            fh.seek(max(0, size - len(MCAP_MAGIC)))
+            tail = fh.read()
+    else:
+        size, head, tail = len(data), data[:len(MCAP_MAGIC)], data[-len(MCAP_MAGIC):]
     if size == 0:
         raise RecordingError(f"{path}: empty file, not a recording; re-record the gait")
     if head != MCAP_MAGIC:
@@ -189,9 +232,11 @@ def _decoded(messages: Iterable[tuple[Any, Any, Any]], col: _Collector) -> Itera
 
 def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validate: bool,
                   attachments: bool) -> dict[str, str]:
-    _check_magic(path)
-    with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+    data = path.read_bytes()  # one read: the CRCs over the whole file, then the reader on the same bytes
+    _check_magic(path, data)
+    check_crcs(path, data)
+    with io.BytesIO(data) as fh:
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         if summary is None:
             raise RecordingError(f"{path}: recording has no summary section; re-record the gait")
@@ -221,15 +266,15 @@ def _read_recover(path: Path, col: _Collector, topics: list[str] | None) -> dict
             for record in reader.iter_metadata():
                 if record.name == METADATA_NAME:
                     meta = dict(record.metadata)
-        except (McapError, EOFError, ValueError):
+        except Exception:  # noqa: BLE001 - a torn or damaged tail: the metadata read so far
             pass
     with open(path, "rb") as fh:
-        reader = NonSeekingReader(fh, decoder_factories=[DecoderFactory()])
+        reader = NonSeekingReader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
         try:
             for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
                 col.add(topic, msg, log_time)
-        except (McapError, EOFError, ValueError):
-            pass  # the torn tail of a crashed writer
+        except Exception:  # noqa: BLE001 - the torn tail of a crashed writer (or a chunk failing its CRC)
+            pass
     return meta
 
 
@@ -271,15 +316,29 @@ def read_recording(path: str | Path, recover: bool = False, *, wire: bool = Fals
                 else _read_seeking(path, col, chosen, validate, attachments))
     except RecordingError:
         raise
-    except (McapError, EOFError, ValueError, OSError, KeyError) as exc:
-        raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: {exc}); "
-                             "re-run this gait") from None
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: no such recording") from None
+    except IsADirectoryError:
+        raise RecordingError(f"{path}: a directory, not a recording (.mcap file)") from None
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read the recording ({exc.strerror})") from None
+    except CRCValidationError as exc:
+        raise _damaged(path, f"{type(exc.record).__name__.lower()} CRC mismatch") from None
+    except Exception as exc:  # a damaged file: McapError, zstd, protobuf DecodeError, struct, Overflow, Unicode...
+        detail = " ".join(str(exc).split())[:160]
+        raise RecordingError(f"{path}: not a readable MCAP recording ({type(exc).__name__}: {detail}); "
+                             "restore it from a backup or re-run this gait") from None
     if not meta:
         raise RecordingError(
             f"{path}: no '{METADATA_NAME}' metadata: not a finbench recording (made by another tool?)"
         )
     _check_format(path, meta)
-    index, t_us, raw = _samples(col.blocks)
-    gait = col.gait or json.loads(meta.get("gait", "{}"))
+    try:
+        index, t_us, raw = _samples(col.blocks)
+        gait = col.gait or json.loads(meta.get("gait", "{}"))
+        blocks = _block_table(col.blocks)
+    except Exception as exc:  # a file whose CRCs were not computed (0) and whose content does not parse
+        raise RecordingError(f"{path}: damaged recording content ({type(exc).__name__}); restore it from a backup "
+                             "or re-run this gait") from None
     return Recording(path, meta, gait, index, t_us, raw, col.events, col.tare, col.truth, col.link, recover,
-                     col.status, col.attachments, col.counts, col.messages, col.wire, _block_table(col.blocks))
+                     col.status, col.attachments, col.counts, col.messages, col.wire, blocks)

@@ -3,7 +3,6 @@ written to a partial name, fsynced, renamed."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import socket
@@ -17,6 +16,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
 from domain import __version__
+from domain.checksum import sha256_of
 from domain.gait import Gait
 from domain.recording import FORMAT_VERSION, METADATA_NAME, can_frames, schemas
 from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR, SAMPLE_DTYPE, EventKind, FaultFlag, State
@@ -46,12 +46,6 @@ def partial_name(gait_id: str) -> str:
     return f".{gait_id}.mcap.partial"
 
 
-def sha256_of(path: str | Path) -> str:
-    """Hex SHA-256 of a file."""
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
-
-
 @dataclass(frozen=True)
 class Finished:
     """A recording that was completed: its final path, checksum and size."""
@@ -76,7 +70,8 @@ class GaitRecorder:
         self.partial = self.directory / partial_name(gait_id)
         self.final = self.directory / final_name(gait_id)
         self._fh = open(self.partial, "wb")  # noqa: SIM115 - closed in finish/abort
-        self._w = McapWriter(self._fh, chunk_size=chunk_size, compression=compression)
+        # data-section CRC on too (the reader checks it with the chunk and summary CRCs: any changed byte is noticed)
+        self._w = McapWriter(self._fh, chunk_size=chunk_size, compression=compression, enable_data_crcs=True)
         self._w.start(profile="", library="finbench")
         self._channels: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
