@@ -19,7 +19,7 @@ static const float OFFSETS[] = {-22.5f, 0.0f, 22.5f, 45.0f};
 typedef struct {
     const char *material, *out;
     unsigned long long seed;
-    int backward, limit;
+    int backward, limit, hinge_hz;
     const char *sets[MAX_SETS];
     int n_sets;
 } args_t;
@@ -27,7 +27,7 @@ typedef struct {
 static int usage_error(const char *msg, const char *arg)
 {
     fprintf(stderr, "fin-calib: %s%s%s (usage: fin-calib --material FILE.toml [--seed N] [--backward] "
-                    "[--limit N] [--set key=value] -o OUT.csv)\n", msg, arg ? ": " : "", arg ? arg : "");
+                    "[--limit N] [--set key=value] -o OUT.csv | --hinge-hz)\n", msg, arg ? ": " : "", arg ? arg : "");
     return 2;
 }
 
@@ -48,6 +48,7 @@ static int parse_args(int argc, char **argv, args_t *a)
         const char *k = argv[i], *v = i + 1 < argc ? argv[i + 1] : 0;
         unsigned long long n = 0;
         if (strcmp(k, "--backward") == 0) { a->backward = 1; continue; }
+        if (strcmp(k, "--hinge-hz") == 0) { a->hinge_hz = 1; continue; }
         if (v == 0) return usage_error("missing value after", k);
         if (strcmp(k, "--material") == 0) a->material = v;
         else if (strcmp(k, "-o") == 0 || strcmp(k, "--output") == 0) a->out = v;
@@ -62,7 +63,7 @@ static int parse_args(int argc, char **argv, args_t *a)
         i++;
     }
     if (a->material == 0) return usage_error("--material is required", 0);
-    if (a->out == 0) return usage_error("-o OUT.csv is required", 0);
+    if (a->out == 0 && !a->hinge_hz) return usage_error("-o OUT.csv is required", 0);
     return 0;
 }
 
@@ -135,6 +136,10 @@ int main(int argc, char **argv)
     if (fin_plant_init(&plant, &mat, a.seed) != FIN_OK) {
         fprintf(stderr, "fin-calib: %s: parameters out of range for the plant\n", a.material);
         return 1;
+    }
+    if (a.hinge_hz) { /* the hinge's natural frequency in water (0 for a rigid fin), then exit */
+        printf("%s hinge_natural_hz %.3f\n", mat.name, fin_hydro_hinge_natural_hz(&plant.hydro));
+        return 0;
     }
     char tmp[4096];
     if (snprintf(tmp, sizeof tmp, "%s.tmp", a.out) >= (int)sizeof tmp) return usage_error("output path too long", a.out);

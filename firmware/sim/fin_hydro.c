@@ -63,6 +63,12 @@ double fin_hydro_stroke_inertia(const fin_hydro_t *h, double theta)
     return j;
 }
 
+double fin_hydro_hinge_natural_hz(const fin_hydro_t *h)
+{
+    if (h == 0 || !h->flexible || !(h->hinge_i > 0.0)) return 0.0;
+    return sqrt(h->hinge_k / h->hinge_i) / (2.0 * HYD_PI);
+}
+
 /* Camber factor: rises to 1 at the peak deflection, 0 at twice it, negative beyond (floored at -1). */
 static double camber(const fin_material_params_t *mp, double beta)
 {

@@ -43,6 +43,9 @@ fin_status_t fin_hydro_step(fin_hydro_t *h, const fin_hydro_in_t *in, double dt,
 /* Stroke inertia of the plate at the present plate angles: sum (m_plate + m_added sin^2 psi_i) r_i^2, since the
  * added mass only resists the plate-normal acceleration (psi_i = theta + beta_i; beta = 0 for the rigid fin). */
 double fin_hydro_stroke_inertia(const fin_hydro_t *h, double theta);
+/* Undamped natural frequency (Hz) of one strip's hinge in water, sqrt(k / I_h) / 2 pi (I_h with the added mass);
+ * 0 for the rigid fin. */
+double fin_hydro_hinge_natural_hz(const fin_hydro_t *h);
 /* Sane & Dickinson translational coefficients at angle of attack alpha (rad, 0..pi/2). */
 void fin_hydro_coeffs(double alpha, double *cl, double *cd);
 

@@ -8,7 +8,8 @@ CALIB_MATERIAL ?= sim/materials/pdms-1-10.toml
 CALIB_SEED ?= 1
 CALIB_OUT ?= $(BUILD)/calibration
 
-.PHONY: calib
+.PHONY: calib fidelity
+PYTHON ?= python3
 host: $(BUILD)/fin-calib
 
 $(BUILD)/fin-calib: $(CALIB_SRC) $(SIM_SRC) $(wildcard sim/*.h core/*.h core/generated/*.h port/*.h port/host/host_config.h)
@@ -21,3 +22,7 @@ calib: $(BUILD)/fin-calib
 	for m in rigid pdms-1-10 pdms-1-20; do \
 	  $(BUILD)/fin-calib --material sim/materials/$$m.toml --seed $(CALIB_SEED) --backward -o $(CALIB_OUT)/$$m.csv || exit 1; \
 	done
+
+# Regenerates the fidelity table (claims, paper, finbench, status) in sim/README.md from a fresh fin-calib run.
+fidelity: $(BUILD)/fin-calib
+	$(PYTHON) sim/calibration/fidelity.py
