@@ -24,6 +24,7 @@ import pandas as pd
 
 from analysis.extract import GaitRows, Settings, _means, extract_gait
 from analysis.quality import FLAG_NAMES
+from domain.checksum import IntegrityError, sha256_of, verify_file
 from domain.gait import GAIT_COLUMNS
 from domain.recording.reader import RecordingError, read_recording
 
@@ -125,11 +126,6 @@ def extract_all(
         if pool:
             pool.shutdown()
     return rows, report
-
-
-def _sha256(path: Path) -> str:
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def assign_runs(rows: list[GaitRows]) -> dict[str, dict[str, object]]:
@@ -246,7 +242,7 @@ def write_dataset(out: Path, rows: list[GaitRows], sources: list[Path], settings
     cycles = pd.DataFrame([c for r in rows for c in r.cycles])
     hist = pd.concat([pd.DataFrame(r.histories) for r in rows], ignore_index=True)
     gaits, gait_runs, cycles, hist, pooled = pool_runs(gait_runs, cycles, hist)
-    tmp = out.with_name(f".{out.name}.partial")
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.partial")  # unique per process: two extracts never share it
     tmp.mkdir(parents=True, exist_ok=True)
     for name, df in (("gaits", gaits), ("cycles", cycles), ("histories", hist), ("gait_runs", gait_runs)):
         df.to_parquet(tmp / f"{name}.parquet", index=False)
@@ -254,8 +250,8 @@ def write_dataset(out: Path, rows: list[GaitRows], sources: list[Path], settings
         "format_version": FORMAT_VERSION,
         "software_version": version,
         "settings": {**asdict(settings), "thresholds": asdict(settings.thresholds)},
-        "sources": {str(p): _sha256(p) for p in sources},
-        "tables": {name: _sha256(tmp / f"{name}.parquet") for name in TABLES},
+        "sources": {str(p): sha256_of(p) for p in sources},
+        "tables": {name: sha256_of(tmp / f"{name}.parquet") for name in TABLES},
         "flags": list(FLAG_NAMES),
         "runs": runs,
         "repeats": {"gaits_pooled": pooled, "how": "a gait measured in several runs of one fin is one gaits row: "
@@ -275,14 +271,22 @@ def dataset_checksum(directory: str | Path) -> str:
 
 
 def read_meta(directory: str | Path) -> dict:
-    """meta.json of a dataset, checked for its format version."""
+    """meta.json of a dataset, checked for its format version and shape (a `tables` map of checksums)."""
     path = Path(directory) / "meta.json"
     try:
-        meta = json.loads(path.read_text())
+        meta = json.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise DatasetError(f"{directory}: not a dataset (no meta.json); make one with `finbench extract`") from None
+    except (IsADirectoryError, NotADirectoryError):
+        raise DatasetError(f"{directory}: not a dataset directory; make one with `finbench extract`") from None
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read meta.json ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
         raise DatasetError(f"{path}: corrupt meta.json ({exc.msg}); re-run `finbench extract`") from None
+    except UnicodeDecodeError:
+        raise DatasetError(f"{path}: corrupt meta.json (not UTF-8 text); re-run `finbench extract`") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("tables", {}), dict):
+        raise DatasetError(f"{path}: corrupt meta.json (not a dataset's meta object); re-run `finbench extract`")
     if meta.get("format_version") != FORMAT_VERSION:
         raise DatasetError(
             f"{path}: dataset format {meta.get('format_version')!r}, this finbench reads {FORMAT_VERSION}; "
@@ -291,14 +295,42 @@ def read_meta(directory: str | Path) -> dict:
     return meta
 
 
-def read_table(directory: str | Path, name: str) -> pd.DataFrame:
-    """One table of a dataset; gaits must have every required column."""
-    read_meta(directory)
+def verify_table(directory: str | Path, name: str, meta: dict | None = None) -> Path:
+    """The path of table `name`, after checking it against its sha256 in meta.json (DatasetError naming the file
+    otherwise: missing, changed, or no checksum recorded). Every dataset reader calls this before it reads."""
+    meta = read_meta(directory) if meta is None else meta
     path = Path(directory) / f"{name}.parquet"
+    if not path.exists():
+        raise DatasetError(f"{path}: missing table; re-run `finbench extract`")
+    try:
+        verify_file(path, meta.get("tables", {}).get(name), "the dataset's meta.json",
+                    "the table was altered or damaged: restore the dataset from a backup or re-run `finbench extract`")
+    except IntegrityError as exc:
+        raise DatasetError(str(exc)) from None
+    return path
+
+
+def verify_dataset(directory: str | Path) -> list[str]:
+    """Every problem of a dataset directory, one line each (a changed, missing or unlisted table); [] when intact."""
+    try:
+        meta = read_meta(directory)
+    except DatasetError as exc:
+        return [str(exc)]
+    problems = []
+    names = set(meta.get("tables", {})) | {p.stem for p in Path(directory).glob("*.parquet")}
+    for name in sorted(names):
+        try:
+            verify_table(directory, name, meta)
+        except DatasetError as exc:
+            problems.append(str(exc))
+    return problems
+
+
+def read_table(directory: str | Path, name: str) -> pd.DataFrame:
+    """One table of a dataset, checked against its sha256 in meta.json; gaits must have every required column."""
+    path = verify_table(directory, name)
     try:
         df = pd.read_parquet(path)
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing table; re-run `finbench extract`") from None
     except Exception as exc:  # pyarrow raises several kinds for a damaged file
         raise DatasetError(f"{path}: unreadable Parquet ({type(exc).__name__}); re-run `finbench extract`") from None
     if name == "gaits":
@@ -318,9 +350,10 @@ def repeatability(directory: str | Path) -> pd.DataFrame:
     would give the run means (cycle sd / sqrt(cycles per run)): about 1 when runs agree within the noise, well
     above 1 when the fin or bench changed between runs. Empty for a dataset of one run (or made before runs)."""
     path = Path(directory) / "gait_runs.parquet"
-    read_meta(directory)
-    if not path.exists():
+    meta = read_meta(directory)
+    if not path.exists() and "gait_runs" not in meta.get("tables", {}):
         return pd.DataFrame()
+    verify_table(directory, "gait_runs", meta)
     try:
         g = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several kinds for a damaged file

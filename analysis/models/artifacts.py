@@ -7,7 +7,6 @@ ensemble, `<family>-ens<N>` (`dnn-ens5`: analysis.models.ensemble). Card format 
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import json
 import os
@@ -19,6 +18,7 @@ import torch
 from analysis.models.base import TARGETS, ForwardNet
 from analysis.models.ensemble import ENSEMBLE_TAG, Ensemble, ensemble_name, parse_name
 from analysis.models.families import build, family_names
+from domain.checksum import changed, sha256_of
 from domain.gait import GAIT_COLUMNS
 
 if TYPE_CHECKING:  # not at run time: loading a model for prediction never imports the dataset reader
@@ -100,10 +100,6 @@ def resolve_name(models_dir: Path | str, material: str, name: str) -> str:
     return max(ens)[1] if ens else name
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.partial")
     with tmp.open("wb") as fh:
@@ -157,7 +153,7 @@ def save_model(model: ForwardNet | Ensemble, data: MaterialData, report: dict[st
     weights.parent.mkdir(parents=True, exist_ok=True)
     tmp = weights.with_name(f".{weights.name}.partial")
     torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, tmp)
-    digest = _sha256(tmp)
+    digest = sha256_of(tmp)
     os.replace(tmp, weights)
     card = make_card(model, data, report, weights.name, digest)
     _atomic_write(card_path, (json.dumps(card, indent=2) + "\n").encode())
@@ -183,6 +179,10 @@ def read_card(path: Path | str) -> dict[str, Any]:
     if card.get("family") not in family_names():
         raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r} (this finbench knows "
                              f"{', '.join(family_names())}); {fix}")
+    weights = card.get("weights")
+    name = weights.get("file") if isinstance(weights, dict) else None
+    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+        raise ModelLoadError(f"{card_path}: its `weights` must name a file beside the card (got {weights!r}); {fix}")
     card["_path"] = str(card_path)
     return card
 
@@ -198,11 +198,12 @@ def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNe
     if card.get("input_schema") != INPUT_SCHEMA:
         raise ModelLoadError(f"{card_path}: input schema {card.get('input_schema')} differs from this finbench's "
                              f"{INPUT_SCHEMA}; re-train it with `finbench train`")
-    weights = card_path.with_name(str(card.get("weights", {}).get("file", "")))
+    weights = card_path.with_name(card["weights"]["file"])  # a plain name beside the card (read_card checks it)
     if not weights.is_file():
         raise ModelLoadError(f"{weights}: weights file missing; restore it or re-train with `finbench train`")
-    if _sha256(weights) != card["weights"].get("sha256"):
-        raise ModelLoadError(f"{weights}: weights corrupted (SHA-256 differs from its card {card_path.name}); "
+    problem = changed(weights, card["weights"].get("sha256"))  # the one checksum helper (domain.checksum)
+    if problem is not None:
+        raise ModelLoadError(f"{weights}: weights corrupted (SHA-256 differs from its card {card_path.name}: {problem}); "
                              f"restore the file or re-train with `finbench train`")
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.dataset import DatasetError
+from analysis.dataset import DatasetError, verify_table
 from analysis.dataset import dataset_checksum as checksum
 from analysis.models.base import TARGETS
 from domain.gait import GAIT_COLUMNS
@@ -88,6 +88,7 @@ class MaterialData:
         if not path.exists():
             raise DatasetError(f"{path}: missing; families that predict histories (the LSTM) need it "
                                "(re-run `finbench extract`)")
+        verify_table(self.root, "histories")  # its sha256 in meta.json (issue 20)
         try:
             h = pd.read_parquet(path, columns=["material", "gait_id", "cycle", "bin", "thrust_n", "power_w"],
                                 filters=[("cycle", "==", -1), ("material", "==", self.material)])
@@ -163,6 +164,7 @@ def _read_gaits(root: Path) -> pd.DataFrame:
     path = root / "gaits.parquet"
     if not path.exists():
         raise DatasetError(f"{path}: not found; point at a directory written by `finbench extract`")
+    verify_table(root, "gaits")  # its sha256 in meta.json (issue 20)
     try:
         gaits = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several kinds for a damaged file

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 from click.testing import CliRunner
 
 from analysis.dataset import read_meta, read_table
 from bench.cli import main
+from domain.checksum import sha256_of
 from tests.analysis.recording_factory import write_gait
 
 
@@ -62,6 +65,11 @@ def test_dataset_show_and_missing_columns(tmp_path):
     assert res.exit_code == 0 and "pdms-1-10" in res.output and "thrust_max_n" in res.output
     gaits = pd.read_parquet(out / "gaits.parquet").drop(columns=["power_w"])
     gaits.to_parquet(out / "gaits.parquet")
+    res = CliRunner().invoke(main, ["dataset", "show", str(out)])  # a table changed behind meta.json's back
+    assert res.exit_code != 0 and "gaits.parquet: changed" in res.output and "Traceback" not in res.output
+    meta = json.loads((out / "meta.json").read_text())
+    meta["tables"]["gaits"] = sha256_of(out / "gaits.parquet")  # a table written so, checksum and all
+    (out / "meta.json").write_text(json.dumps(meta))
     res = CliRunner().invoke(main, ["dataset", "show", str(out)])
     assert res.exit_code != 0 and "missing columns power_w" in res.output
     res = CliRunner().invoke(main, ["dataset", "show", str(tmp_path / "nothing")])
