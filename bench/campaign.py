@@ -20,6 +20,9 @@ ORDERS = ("table", "shuffled", "blocked")
 ATTAINABLE_POLICIES = ("run", "skip", "clip")
 TARE_POLICIES = ("every_gait", "once", "every_n")
 STALE_ACTIONS = ("warn", "refuse")
+#: [plan] strategy: `table` measures every gait of the table in `order.mode`; `adaptive` and `random` measure a
+#: budget of the table's gaits chosen one at a time by a planner (bench.planner; docs/campaign.md, "Adaptive campaigns")
+STRATEGIES = ("table", "adaptive", "random")
 DEFAULT_CHECKLIST = (
     "Tank filled to the mark and the water still",
     "Fin {fin_id} mounted and its screws tight",
@@ -73,6 +76,7 @@ class Campaign:
     sample_rate_hz: int = 1000
     block_samples: int = 20
     watchdog_ms: int = 1000
+    calibrated_hz: float = 40.0  #: rate of each recording's /fin/calibrated topic (domain.recording.calibrated); 0: off
     cycles: int = 10
     settle_s: float = 0.5
     rest_s: float = 2.0
@@ -92,6 +96,14 @@ class Campaign:
     calibration_max_age_days: float = 30.0
     calibration_on_stale: str = "warn"
     checklist: tuple[str, ...] = DEFAULT_CHECKLIST
+    #: [plan]: how the gaits are chosen (STRATEGIES); adaptive / random: the candidates are the table's gaits
+    plan_strategy: str = "table"
+    plan_budget_gaits: int = 0  #: gaits to measure; 0: a quarter of the candidates (rounded up)
+    plan_budget_hours: float = 0.0  #: estimated tank hours to spend (bench.estimate); 0: no limit
+    plan_target_thrust_n: float = 0.0  #: stop once the estimated thrust error (GP leave-one-out RMSE) is below; 0: off
+    plan_target_power_w: float = 0.0  #: ... and the power error (both must hold when both are set); 0: off
+    plan_seed_gaits: int = 24  #: the space-filling seed design measured before the planner chooses
+    plan_seed: int = 0  #: seeds the seed design (adaptive) or the draw (random)
     source_path: str = ""
     source_text: str = ""
 
@@ -183,7 +195,7 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         raise CampaignError(f"{source}: not valid TOML ({exc}); fix the syntax at that line") from exc
     r = _Reader(doc, source)
     c = r.table("campaign", {"id", "material", "fin_id", "operator", "device"})
-    s = r.table("sampling", {"sample_rate_hz", "block_samples", "watchdog_ms"})
+    s = r.table("sampling", {"sample_rate_hz", "block_samples", "watchdog_ms", "calibrated_hz"})
     gt = r.table("gait", {"cycles", "settle_s", "rest_s", "retries", "max_sample_loss", "max_consecutive_failed_gaits"})
     t = r.table("tare", {"policy", "every_n", "samples"})
     gr = r.table("grid", set(PAPER_GRID) | {"directions"})
@@ -191,8 +203,10 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     a = r.table("attainable", {"policy", "clip_margin_deg"})
     cal = r.table("calibration", {"file", "max_age_days", "on_stale"})
     ck = r.table("checklist", {"items"})
+    pl = r.table("plan", {"strategy", "budget_gaits", "budget_hours", "target_thrust_n", "target_power_w",
+                          "seed_gaits", "seed"})
     r.no_extra_tables({"campaign", "sampling", "gait", "tare", "grid", "order", "attainable", "calibration",
-                       "checklist"})
+                       "checklist", "plan"})
 
     material = r.choice(c, "campaign.material", materials.names(), None)
     fin_id = r.string(c, "campaign.fin_id", None)
@@ -211,6 +225,7 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
                                  *_limit("CONFIGURE", "sample_rate_hz")),
         block_samples=r.integer(s, "sampling.block_samples", D["block_samples"], *_limit("CONFIGURE", "block_samples")),
         watchdog_ms=r.integer(s, "sampling.watchdog_ms", D["watchdog_ms"], *_limit("CONFIGURE", "watchdog_ms")),
+        calibrated_hz=r.number(s, "sampling.calibrated_hz", D["calibrated_hz"], 0.0, 100000.0),
         cycles=r.integer(gt, "gait.cycles", D["cycles"], 1, int(_limit("SET_GAIT", "cycles")[1])),
         settle_s=r.number(gt, "gait.settle_s", D["settle_s"], 0.0, 60.0),
         rest_s=r.number(gt, "gait.rest_s", D["rest_s"], 0.0, 600.0),
@@ -231,6 +246,13 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         calibration_max_age_days=r.number(cal, "calibration.max_age_days", D["calibration_max_age_days"], 0.0, 36500.0),
         calibration_on_stale=r.choice(cal, "calibration.on_stale", STALE_ACTIONS, D["calibration_on_stale"]),
         checklist=checklist,
+        plan_strategy=r.choice(pl, "plan.strategy", STRATEGIES, D["plan_strategy"]),
+        plan_budget_gaits=r.integer(pl, "plan.budget_gaits", D["plan_budget_gaits"], 0, 10_000_000),
+        plan_budget_hours=r.number(pl, "plan.budget_hours", D["plan_budget_hours"], 0.0, 100_000.0),
+        plan_target_thrust_n=r.number(pl, "plan.target_thrust_n", D["plan_target_thrust_n"], 0.0, 100.0),
+        plan_target_power_w=r.number(pl, "plan.target_power_w", D["plan_target_power_w"], 0.0, 1000.0),
+        plan_seed_gaits=r.integer(pl, "plan.seed_gaits", D["plan_seed_gaits"], 1, 100_000),
+        plan_seed=r.integer(pl, "plan.seed", D["plan_seed"], 0, 2**63 - 1),
         source_path=source,
         source_text=text,
     )

@@ -24,6 +24,7 @@ from bench import __version__, logs
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import journal as jn
+from bench import planner as pn
 from bench.device import DeviceError, DeviceLost
 from bench.estimate import duration
 from bench.runner import UI, CampaignHalted, Context, Runner
@@ -182,17 +183,26 @@ def _start_connected(c: cp.Campaign, campaign_path: Path, out_dir: Path, url: De
                       calibration_device_id=calibration.device_id, calibration_created=calibration.created)
     if override:
         header["calibration_override"] = override
+    if pn.adaptive(c):  # the planner adds each gait's entry when it chooses the gait (bench.planner)
+        header.update(strategy=c.plan_strategy, candidates=len(pn.candidates(steps)),
+                      budget_gaits=pn.budget_gaits(c, len(pn.candidates(steps))))
+        header["total"] = header["budget_gaits"]
+        steps = []
     entries = [jn.GaitEntry(s.index, s.gait_id, "skipped" if s.action == "skip" else "pending",
                             reason="outside the attainable region (policy skip)" if s.action == "skip" else "")
                for s in steps]
     journal = jn.Journal.create(out_dir, header, entries)
     runner.journal, runner.state = journal, jn.read(out_dir)
     runner.calibration_override = override
-    todo = [s for s in steps if s.action != "skip"]  # policy skip: journaled skipped, never run
+    todo: Any = [s for s in steps if s.action != "skip"]  # policy skip: journaled skipped, never run
     clog.open(out_dir)
     log.info("run %s into %s on %s (%s, firmware %s): %d gaits, %d skipped", campaign_path, out_dir, url,
              header["device_id"] or "not connected", header["firmware_build_id"] or "?", len(todo),
              len(steps) - len(todo))
+    if pn.adaptive(c):
+        log.info("%s plan: up to %d of %d candidate gaits", c.plan_strategy, header["budget_gaits"],
+                 header["candidates"])
+        todo = _planned(runner, c, out_dir)
     _add_view(live_view, observers, out_dir, c, todo, url, ui)
     return _run(runner, todo, failure, journal, out_dir, url)
 
@@ -277,7 +287,12 @@ def _resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: 
     check_material(c, url)
     check_url(url)
     steps = cp.plan(c)
-    if [s.gait_id for s in steps] != [e.gait_id for e in sorted(state.gaits.values(), key=lambda e: e.index)]:
+    if pn.adaptive(c):
+        known = {s.gait_id for s in steps}
+        if any(gait_id not in known for gait_id in state.gaits):
+            raise SetupError(f"{out_dir}: the journal's gaits are not the campaign's candidates; was the software "
+                             "changed?")
+    elif [s.gait_id for s in steps] != [e.gait_id for e in sorted(state.gaits.values(), key=lambda e: e.index)]:
         raise SetupError(f"{out_dir}: the planned gaits no longer match the journal; was the software changed?")
     adopt = _verify(out_dir, state)
     calibration = resume_calibration(out_dir, h, c, now, ui)
@@ -319,7 +334,9 @@ def _resume_connected(c: cp.Campaign, out_dir: Path, state: jn.JournalState, ste
     remaining = {e.gait_id for e in state.remaining()}
     journal.session("resume", remaining=len(remaining), time=now.isoformat())
     log.info("resume %s on %s: %d gaits to run", out_dir, url, len(remaining))
-    todo = [s for s in steps if s.gait_id in remaining]
+    todo: Any = [s for s in steps if s.gait_id in remaining]
+    if pn.adaptive(c):  # the planner is rebuilt from the journal and goes on with its sequence
+        todo = _planned(runner, c, out_dir)
     _add_view(live_view, observers, out_dir, c, todo, url, ui)
     return _run(runner, todo, failure, journal, out_dir, url)
 
@@ -401,11 +418,15 @@ def _adopt(out_dir: Path, leftovers: list[tuple[jn.GaitEntry, Path]], journal: j
 
 
 def _add_view(live_view: Callable[[Path, int], Any] | None, observers: list[Any], out_dir: Path, c: cp.Campaign,
-              todo: list[cp.GaitStep], url: DeviceUrl, ui: UI) -> None:
-    """The live view (`--view`), told how many samples to expect (it says where an .rrd goes and how big)."""
+              todo: list[cp.GaitStep] | pn.PlannedSteps, url: DeviceUrl, ui: UI) -> None:
+    """The live view (`--view`), told how many samples to expect (it says where an .rrd goes and how big; an
+    adaptive campaign: its budget of the table's first candidates, the gaits are not chosen yet)."""
     if live_view is None:
         return
     from bench.estimate import estimate
+
+    if isinstance(todo, pn.PlannedSteps):
+        todo = pn.candidates(todo.steps)[:pn.budget_gaits(c, len(pn.candidates(todo.steps)))]
 
     view = live_view(out_dir, estimate(c, todo, url).samples)
     observers.append(view)
@@ -422,18 +443,27 @@ def _note(ui: UI, line: str) -> None:
         log.info(line)
 
 
-def _run(runner: Runner, steps: list[cp.GaitStep], failure: BaseException | None, journal: jn.Journal,
+def _planned(runner: Runner, c: cp.Campaign, out_dir: Path) -> pn.PlannedSteps:
+    """An adaptive campaign's steps: its planner (imported by name) asked after each gait (bench.planner)."""
+    steps = cp.plan(c)
+    return pn.PlannedSteps(pn.load_planner(c, steps), steps, runner.journal, runner.state, out_dir, runner.idle)
+
+
+def _run(runner: Runner, steps: list[cp.GaitStep] | pn.PlannedSteps, failure: BaseException | None, journal: jn.Journal,
          out_dir: Path, url: DeviceUrl) -> Outcome:
     ui, state = runner.ctx.ui, runner.state
-    done = len(state.gaits) - len(steps)
-    ui.start(len(state.gaits), done)
+    if isinstance(steps, pn.PlannedSteps):
+        ui.start(int(state.header.get("budget_gaits", 0)), len(pn.plan_records(state, "measured")))
+    else:
+        ui.start(len(state.gaits), len(state.gaits) - len(steps))
     try:
         try:
             if failure is not None:
                 raise failure
             info = runner.device.info if runner.device else None
             journal.session("start", device=url.text, device_id=info.device_id if info else "",
-                            firmware_build_id=info.firmware_build_id if info else "", todo=len(steps))
+                            firmware_build_id=info.firmware_build_id if info else "",
+                            todo=len(steps) if isinstance(steps, list) else steps.todo())
             result = runner.run(steps)
         except CampaignHalted as exc:
             runner.stop_actuators()

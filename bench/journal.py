@@ -46,6 +46,7 @@ class JournalState:
     gaits: dict[str, GaitEntry] = field(default_factory=dict)
     sessions: list[dict[str, Any]] = field(default_factory=list)
     torn_lines: int = 0
+    plans: list[dict[str, Any]] = field(default_factory=list)  #: an adaptive campaign's planner records (bench.planner)
 
     def by_state(self) -> dict[str, list[GaitEntry]]:
         out: dict[str, list[GaitEntry]] = {s: [] for s in STATES}
@@ -142,6 +143,8 @@ def read(directory: str | Path) -> JournalState:
             state.gaits[record["gait_id"]] = GaitEntry(**fields)
         elif kind == "session":
             state.sessions.append(record)
+        elif kind == "plan":
+            state.plans.append(record)
     if state is None:
         raise JournalError(f"{path}: empty journal; remove it and start the campaign again")
     state.torn_lines = torn

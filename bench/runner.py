@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import queue
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -19,6 +20,7 @@ from bench.campaign import Campaign, GaitStep, tare_due
 from bench.device import Device, DeviceLost, Received
 from bench.session import LATCHED_STATES, DeviceFaulted, Session
 from bench.transport import DeviceUrl, Link, TransportError
+from domain.recording.timeline import Timeline, at_connect
 from domain.recording.writer import Finished, GaitRecorder, session_metadata
 from protocol.messages import Event, EventKind, Samples, State, TareResult
 
@@ -125,6 +127,8 @@ class Runner:
         self.wasted_attempts = 0
         self.last_link_errors: dict[str, int] = {}  #: decoder error counts of the latest finished attempt
         self.calibration_override = ""  #: a wrong-board calibration used with --accept-calibration (recorded)
+        self.timeline: Timeline | None = None  #: the recordings' timeline, fixed at the session's start (connect)
+        self._log_end_ns = 0  #: the newest log time recorded (a new timeline starts after it)
 
     # ------------------------------------------------------------------ connection
 
@@ -150,6 +154,7 @@ class Runner:
                              "cleared (--clear-fault)")
         self._clear_fault = False
         self._dropped_at_start = status.samples_dropped
+        self.timeline = at_connect(status.device_time_us, time.time_ns(), self.timeline, self._log_end_ns)
 
     def reconnect(self) -> None:
         """Reopen the link with backoff; raise DeviceLost after the last try."""
@@ -170,6 +175,21 @@ class Runner:
         if self.session is not None:
             self.session.close()
             self.session = None
+
+    def idle(self, work: Callable[[], Any]) -> Any:
+        """Run `work` (an adaptive campaign's planner, bench.planner) while the device rests between gaits: in a
+        worker thread, with this thread servicing the link (heartbeats, keep-alives) so the device's watchdog and
+        fin-sim's lockstep grace never see a silent host. Frames taken here are not recorded (no gait is open)."""
+        if self.session is None:
+            return work()
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner") as pool:
+            future = pool.submit(work)
+            try:
+                while not future.done():
+                    self.session.next(timeout=0.02)
+            except (DeviceLost, OSError, TransportError):
+                pass  # the next gait's attempt finds the lost link and reconnects
+            return future.result()
 
     def stop_actuators(self) -> None:
         """Best effort STOP (the device ramps out); errors are swallowed: the link may already be gone."""
@@ -249,7 +269,8 @@ class Runner:
         c = self.ctx.campaign
         self.step, self.attempt = step, Attempt()
         rec = GaitRecorder(self.ctx.out_dir, step.gait_id, self.metadata(step),
-                           {"campaign.toml": ("application/toml", c.source_text.encode())}, time.time_ns())
+                           {"campaign.toml": ("application/toml", c.source_text.encode())},
+                           timeline=self.timeline, calibrated_hz=c.calibrated_hz)
         self.recorder = rec
         session = self.session
         assert session is not None
@@ -297,6 +318,7 @@ class Runner:
             if self.device is not None:
                 self.device.tap = None
             self.recorder = None
+            self._log_end_ns = max(self._log_end_ns, rec.log_end_ns)
             self.step = None
             if not rec._closed:
                 rec.abort()
@@ -340,9 +362,11 @@ class Runner:
 
     # ------------------------------------------------------------------ the campaign
 
-    def run(self, steps: list[GaitStep]) -> str:
+    def run(self, steps: Iterable[GaitStep]) -> str:
         """Run `steps` in order; return "finished" or "stopped". Raises DeviceFaulted / DeviceLost to halt, and
-        CampaignHalted when the stop guard fires. Gaits the journal marks skipped are never run."""
+        CampaignHalted when the stop guard fires. Gaits the journal marks skipped are never run. `steps` may be an
+        adaptive campaign's planner (bench.planner.PlannedSteps: the ask/tell hook): it is asked for the next step
+        after each gait is journaled done or failed, and adds that step's journal entry before yielding it."""
         entries = self.state.gaits
         for step in steps:
             entry = entries[step.gait_id]

@@ -1,0 +1,199 @@
+"""The ask/tell hook of adaptive campaigns: the Planner protocol, the planned-steps iterator the runner runs, the
+planner records of the journal, and the deterministic replay that `finbench resume` re-derives the planner from.
+
+A planner proposes the next gait (ask), is told what the gait gave (tell), and can be rebuilt from the journal
+(restore). It lives above bench (analysis.planner: it needs the extraction and a surrogate model), so bench names the
+strategies by module path and imports them by name, as bench/cli.py loads analysis commands; bench never imports
+analysis (tests/test_layers.py). Journal records (`type: "plan"`, docs/campaign.md "Adaptive campaigns"):
+
+- `decision`: `order` (1, 2, ... in measuring order), `gait_id`, `index`, `phase` (`seed` design / `acquire` /
+  `random`), `acquisition` (the acquisition value), `predicted` (the surrogate's mean and 90 % interval for thrust
+  and power), `estimate` (the estimated model error then), `plan_s` (the planner's wall seconds) and `state` (the
+  planner state the next decision starts from: the surrogate's hyperparameters);
+- `measured`: `order`, `gait_id`, `index`, `values` (thrust and power means and five-cycle standard errors) or
+  `failed` with the reason;
+- `stop`: `rule` (`budget_gaits`, `budget_hours`, `target_error`, `candidates`), `detail`, `measured`.
+
+Resume: the planner's measurements come from the `measured` records (float values round-trip exactly through JSON)
+and its state from the last `decision`, so the next decision is the one an uninterrupted run makes; a decided gait
+that was not finished (killed, halted) is run again first, with no new decision.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from bench import journal as jn
+from bench.campaign import Campaign, GaitStep
+
+#: strategy -> "module:class" of its planner (imported by name: the planners live in the analysis layer)
+STRATEGIES: dict[str, str] = {
+    "adaptive": "analysis.planner.strategy:AdaptivePlanner",
+    "random": "analysis.planner.strategy:RandomPlanner",
+}
+STOP_RULES = ("budget_gaits", "budget_hours", "target_error", "candidates")
+
+
+@dataclass
+class Decision:
+    """The planner's choice of the next gait and why (journaled before the gait runs)."""
+
+    step: GaitStep
+    phase: str  #: seed | acquire | random
+    acquisition: float = math.nan
+    predicted: dict[str, float] = field(default_factory=dict)  #: thrust/power mean, lo90, hi90
+    estimate: dict[str, float] = field(default_factory=dict)  #: the estimated model error at this point
+    state: dict[str, Any] = field(default_factory=dict)  #: planner state after the decision (restored on resume)
+    plan_s: float = 0.0
+
+    def record(self, order: int) -> dict[str, Any]:
+        """The journal record of the decision."""
+        return {"type": "plan", "event": "decision", "order": order, "gait_id": self.step.gait_id,
+                "index": self.step.index, "gait": self.step.gait.to_dict(), "phase": self.phase,
+                "acquisition": _finite(self.acquisition), "predicted": self.predicted, "estimate": self.estimate,
+                "state": self.state, "plan_s": round(self.plan_s, 4)}
+
+
+@dataclass
+class Stop:
+    """Why a planner proposes no more gaits."""
+
+    rule: str  #: one of STOP_RULES
+    detail: str
+
+
+class Planner(Protocol):
+    """Chooses gaits one at a time from the campaign's candidates."""
+
+    def ask(self) -> Decision | Stop:
+        """The next gait to measure, or why to stop."""
+        ...
+
+    def tell(self, step: GaitStep, recording: Path | None, reason: str = "") -> dict[str, Any]:
+        """The gait's outcome: its finished recording (None: failed, `reason`). Returns the `measured` record's
+        fields (`values`, or `failed`)."""
+        ...
+
+    def restore(self, measured: list[dict[str, Any]], last_state: dict[str, Any]) -> None:
+        """Rebuild from the journal's `measured` records (in order) and the last decision's `state`."""
+        ...
+
+
+def adaptive(c: Campaign) -> bool:
+    """Whether the campaign's gaits are chosen by a planner (strategy adaptive or random)."""
+    return c.plan_strategy in STRATEGIES
+
+
+def budget_gaits(c: Campaign, candidates: int) -> int:
+    """The gait budget: plan.budget_gaits, or a quarter of the candidates (rounded up) when it is 0."""
+    return min(candidates, c.plan_budget_gaits or math.ceil(candidates / 4))
+
+
+def candidates(steps: list[GaitStep]) -> list[GaitStep]:
+    """The gaits a planner may choose: the table's steps that run (policy `skip` gaits never do)."""
+    return [s for s in steps if s.action != "skip"]
+
+
+def load_planner(c: Campaign, steps: list[GaitStep]) -> Planner:
+    """The campaign's planner, imported by name (STRATEGIES), over the candidates of `steps`."""
+    module, attr = STRATEGIES[c.plan_strategy].split(":")
+    cls = getattr(importlib.import_module(module), attr)
+    planner: Planner = cls(c, candidates(steps))
+    return planner
+
+
+def plan_records(state: jn.JournalState, event: str | None = None) -> list[dict[str, Any]]:
+    """The journal's planner records (of one event), in the order written."""
+    return [r for r in state.plans if event is None or r.get("event") == event]
+
+
+@dataclass
+class PlannedSteps:
+    """The runner's steps of an adaptive campaign: an iterator that asks the planner after each finished gait.
+
+    `journal` and `state` are the runner's; `idle` runs the planner's work while the device rests (the runner's
+    link stays serviced: Runner.idle). Restores the planner from the journal first, so a resumed campaign goes on
+    with the sequence an uninterrupted one chooses.
+    """
+
+    planner: Planner
+    steps: list[GaitStep]
+    journal: jn.Journal
+    state: jn.JournalState
+    out_dir: Path
+    idle: Callable[[Callable[[], Any]], Any] = field(default=lambda work: work())
+    stopped: Stop | None = None
+
+    def __post_init__(self) -> None:
+        self.by_id = {s.gait_id: s for s in self.steps}
+
+    def todo(self) -> int:
+        """Gaits the budget has left (decisions not yet measured included)."""
+        budget = int(self.state.header.get("budget_gaits", 0))
+        return max(0, budget - len(plan_records(self.state, "measured")))
+
+    def restore(self) -> GaitStep | None:
+        """Rebuild the planner from the journal; the decided gait to (re-)run first, if its gait is not done."""
+        decisions = plan_records(self.state, "decision")
+        measured = {r["gait_id"]: r for r in plan_records(self.state, "measured")}
+        for d in decisions:  # a gait finished before its `measured` record was written (killed between)
+            entry = self.state.gaits.get(d["gait_id"])
+            if d["gait_id"] not in measured and entry is not None and entry.state == "done":
+                measured[d["gait_id"]] = self._measured(d["order"], self.by_id[d["gait_id"]], entry)
+        ordered = sorted(measured.values(), key=lambda r: r["order"])
+        self.planner.restore(ordered, decisions[-1]["state"] if decisions else {})
+        if decisions and decisions[-1]["gait_id"] not in measured:
+            return self.by_id[decisions[-1]["gait_id"]]
+        return None
+
+    def _measured(self, order: int, step: GaitStep, entry: jn.GaitEntry) -> dict[str, Any]:
+        recording = self.out_dir / entry.file if entry.state == "done" else None
+        fields = self.planner.tell(step, recording, entry.reason)
+        record = {"type": "plan", "event": "measured", "order": order, "gait_id": step.gait_id,
+                  "index": step.index, **fields}
+        self.journal.append(record)
+        self.state.plans.append(record)
+        return record
+
+    def __iter__(self) -> Iterator[GaitStep]:
+        pending = self.restore()
+        order = len(plan_records(self.state, "decision"))
+        if pending is not None:
+            yield from self._run(pending, order)
+        while True:
+            t0 = time.perf_counter()
+            decision = self.idle(self.planner.ask)
+            if isinstance(decision, Stop):
+                self.stopped = decision
+                measured = len(plan_records(self.state, "measured"))
+                record = {"type": "plan", "event": "stop", "rule": decision.rule, "detail": decision.detail,
+                          "measured": measured}
+                self.journal.append(record)
+                self.state.plans.append(record)
+                return
+            decision.plan_s = time.perf_counter() - t0
+            order += 1
+            record = decision.record(order)
+            self.journal.append(record)
+            self.state.plans.append(record)
+            entry = jn.GaitEntry(decision.step.index, decision.step.gait_id)
+            self.state.gaits[entry.gait_id] = entry
+            self.journal.update(entry)
+            yield from self._run(decision.step, order)
+
+    def _run(self, step: GaitStep, order: int) -> Iterator[GaitStep]:
+        """Yield the step to the runner, then tell the planner what it gave (the runner journaled its state)."""
+        yield step
+        entry = self.state.gaits[step.gait_id]
+        if entry.state in ("done", "failed"):
+            self.idle(lambda: self._measured(order, step, entry))
+
+
+def _finite(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
