@@ -106,6 +106,14 @@ class TorchForward:
         self.validity = getattr(loaded, "validity", None)
         if hasattr(loaded, "predict_sigma"):  # models with calibrated intervals (analysis.models: every family)
             self.predict_sigma = self._predict_sigma
+        #: (thrust, power) sigma when it is the same for every gait (a single model: q90 / 1.645, or 0 without a
+        #: calibration), None when it follows the gait (an ensemble's spread): the search then needs no model call
+        #: to report it (analysis.inverse.risk.constant_sigma)
+        self.sigma_constant: tuple[float, float] | None = None
+        if getattr(loaded, "members", 1) == 1 and hasattr(loaded, "predict_sigma"):
+            const = getattr(loaded, "_sigma_const", None) if getattr(loaded, "calibrated", False) else (0.0, 0.0)
+            if const is not None:
+                self.sigma_constant = (float(const[0]), float(const[1]))
 
     def _predict_sigma(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Thrust, power and their calibrated sigmas (mean +- 1.645 sigma: the 90 % interval), one model call."""

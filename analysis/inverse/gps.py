@@ -252,6 +252,13 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     # the first batch scores the current gaits and twins and polls the table starts; the pruning then decides
     # which points (current gaits included) poll on
     active = np.arange(bsz * k) if poll_current_first else np.flatnonzero(np.arange(bsz * k) % k >= 2)
+    # a start in a direction the model was not trained on (a forward-only model's twin) can never be chosen: it is
+    # neither scored nor polled (its loss stays +inf)
+    directions = getattr(model, "directions", (0, 1))
+    if len(set(directions)) < 2:
+        trained = direction == float(directions[0])
+        active = active[trained[active]]
+        unscored = unscored[trained[unscored]]
     for it in range(max_polls):
         if it >= prune_after and np.isfinite(prune) and len(active):
             active = active[~dropped_starts(loss.reshape(bsz, k), prune, k, 1e-9).ravel()[active]]

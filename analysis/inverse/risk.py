@@ -70,6 +70,16 @@ def predict_sigma(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return t, p, np.zeros_like(t), np.zeros_like(p)
 
 
+def constant_sigma(model: Any) -> tuple[float, float] | None:
+    """(thrust, power) sigma when the model's sigma is the same for every gait (a single model; 0 for a model
+    without intervals), None when it follows the gait (an ensemble's spread)."""
+    if isinstance(model, Guarded):
+        model = model.model
+    if not hasattr(model, "predict_sigma"):
+        return (0.0, 0.0)
+    return getattr(model, "sigma_constant", None)
+
+
 class Guarded:
     """A forward model with a Risk: `assess` gives what the search compares; `predict` stays the model's own."""
 
@@ -79,6 +89,10 @@ class Guarded:
         self.dedupe_batches = bool(getattr(model, "dedupe_batches", False))
         self.validity = validity_of(model) if risk.domain else None
         self.directions = trained_directions(model) if risk.domain else (0, 1)
+        #: the search needs the sigmas only when the risk settings use them (kappa or a limit): otherwise the
+        #: model's plain mean is enough (the single DNN's fast path; an ensemble skips its spread)
+        self.uses_sigma = not risk.neutral
+        self._one_direction = float(self.directions[0]) if len(set(self.directions)) == 1 else None
 
     def predict(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The model's mean thrust and power (no risk applied)."""
@@ -92,9 +106,12 @@ class Guarded:
         """Gaits the search may not choose: an untrained direction, outside the validity domain, a thrust sigma
         over the limit, or a power upper bound (90 %) over the ceiling."""
         g = np.atleast_2d(gaits)
-        out = ~np.isin(g[:, 4], self.directions)
-        if self.validity is not None:
-            out |= ~np.asarray(self.validity.inside(g), bool)
+        if self.validity is not None:  # its inside() checks the trained directions too
+            out = ~np.asarray(self.validity.inside(g), bool)
+        elif self._one_direction is not None:
+            out = g[:, 4] != self._one_direction
+        else:
+            out = ~np.isin(g[:, 4], self.directions)
         if math.isfinite(self.risk.max_spread_n):
             out |= sigma_t > self.risk.max_spread_n
         if math.isfinite(self.risk.max_power_w):
@@ -103,6 +120,11 @@ class Guarded:
 
     def assess(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(thrust mean, power for the loss = P + kappa sigma_P, thrust penalty kappa sigma_T, excluded) per gait."""
+        if not self.uses_sigma:
+            t, p = self.model.predict(gaits)
+            t, p = np.asarray(t, float), np.asarray(p, float)
+            zero = np.zeros_like(t)
+            return t, p, zero, self.excluded(gaits, p, zero, zero)
         t, p, st, sp = predict_sigma(self.model, gaits)
         k = self.risk.kappa
         return t, p + k * sp, k * st, self.excluded(gaits, p, st, sp)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -22,6 +23,7 @@ from analysis.inverse.risk import (
     Guarded,
     NoFeasibleGait,
     Risk,
+    constant_sigma,
     pessimistic,
     predict_sigma,
     trained_directions,
@@ -199,9 +201,22 @@ class Selector:
                                  f"{problems.target[i]:+.3f} N; relax the limit, or record the gaits it needs "
                                  "(docs/campaign.md)")
         gait = out.gait
-        t, p, st, sp = predict_sigma(self.base_model, gait)
         v = validity_of(self.base_model)
-        inside = np.asarray(v.inside(gait), bool) if v is not None else np.ones(len(gait), bool)
+        # a search bounded by the domain chose inside it (an excluded gait's loss is +inf)
+        inside = (np.ones(len(gait), bool) if v is None or (self.risk.domain and isinstance(self.model, Guarded))
+                  else np.asarray(v.inside(gait), bool))
+        const = constant_sigma(self.base_model)
+        if isinstance(self.model, Guarded) and not self.model.uses_sigma:
+            # the search compared the model's own means (no risk term): its results need only the sigmas, which a
+            # single model has without a model call
+            if const is not None:
+                st, sp = np.full(len(gait), const[0]), np.full(len(gait), const[1])
+                calls = out.model_calls
+            else:
+                st, sp = predict_sigma(self.base_model, gait)[2:]
+                calls = out.model_calls + 1
+            return dataclasses.replace(out, thrust_sigma_n=st, power_sigma_w=sp, inside=inside, model_calls=calls)
+        t, p, st, sp = predict_sigma(self.base_model, gait)
         l_t = thrust_loss(problems.target, t)
         l_k = out.loss_kinematic
         w = np.atleast_2d(problems.weights)

@@ -128,6 +128,7 @@ class Validity:
     ranges: dict[int, np.ndarray] = field(default_factory=dict)  # direction -> (4, 2) min, max
     note: str = ""
     _trees: dict[int, Any] = field(default_factory=dict, repr=False)
+    _index: _CellIndex | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_card(cls, card: dict[str, Any]) -> Validity:
@@ -182,7 +183,20 @@ class Validity:
         return ok
 
     def inside(self, gaits: np.ndarray) -> np.ndarray:
-        """(N,) bool: trained direction, within the trained ranges and within `threshold` of a training gait."""
+        """(N,) bool: trained direction, within the trained ranges and within `threshold` of a training gait.
+
+        Exact, and fast for the search's small batches: the ranges are one vectorised comparison, and the
+        distance rule is read from a cell index of the normalised box (`_cells`) wherever a cell lies wholly
+        inside or wholly outside the threshold; only points in the cells the threshold crosses query the tree."""
+        if not self.known:
+            return np.ones(len(np.atleast_2d(gaits)), bool)
+        g = np.atleast_2d(np.asarray(gaits, np.float64))
+        if self._index is None:
+            self._index = _CellIndex.build(self)
+        return self._index.inside(self, g)
+
+    def inside_reference(self, gaits: np.ndarray) -> np.ndarray:
+        """`inside` by the definition (ranges, then a tree query per point): the check of the cell index."""
         if not self.known:
             return np.ones(len(np.atleast_2d(gaits)), bool)
         ok = self.in_ranges(gaits)
@@ -203,3 +217,63 @@ class Validity:
             parts.append(f"{names.get(d, d)}: " + ", ".join(f"{c} {lo:g}..{hi:g}"
                                                             for c, (lo, hi) in zip(short, r, strict=True)))
         return f"trained {'; '.join(parts)}; distance to data <= {self.threshold:.3f} (normalised)"
+
+
+#: cells per input of the index of the normalised box (`_CellIndex`); a cell's half-diagonal is sqrt(4) / 2 / CELLS
+CELLS = 12
+#: the index's margin (normalised units) on the cell's half-diagonal: covers points a rounding away from their cell
+#: (the trained ranges' tolerance lets a point lie RANGE_TOL outside the box)
+CELL_MARGIN = 1e-5
+_OUT, _IN, _CROSSED = 0, 1, 2
+_STRIDES = np.array([CELLS ** 3, CELLS ** 2, CELLS, 1], np.intp)
+
+
+@dataclass
+class _CellIndex:
+    """The distance rule of a Validity per cell of the normalised box [0, 1]^4 (CELLS per input), per direction.
+
+    The distance to the nearest training gait changes by at most the distance moved (it is 1-Lipschitz), so a cell
+    whose centre lies within `threshold - r` of the data (r: the cell's half-diagonal plus CELL_MARGIN) is wholly
+    inside, one whose centre lies beyond `threshold + r` is wholly outside, and only the cells in between
+    (_CROSSED) need the tree. `zlo`/`zhi` hold each direction's trained ranges, normalised (an untrained direction:
+    an empty range)."""
+
+    cells: np.ndarray  # (2, CELLS^4) int8 per direction
+    zlo: np.ndarray  # (2, 4)
+    zhi: np.ndarray  # (2, 4)
+
+    @classmethod
+    def build(cls, v: Validity) -> _CellIndex:
+        """Classify every cell once (one tree query of CELLS^4 centres per trained direction)."""
+        axis = (np.arange(CELLS) + 0.5) / CELLS
+        centres = np.stack(np.meshgrid(axis, axis, axis, axis, indexing="ij"), -1).reshape(-1, 4)
+        r = np.sqrt(4.0) * 0.5 / CELLS + CELL_MARGIN
+        cells = np.full((2, len(centres)), _OUT, np.int8)
+        zlo = np.full((2, 4), np.inf)
+        zhi = np.full((2, 4), -np.inf)
+        for d, tree in v._trees.items():
+            if d not in (0, 1):
+                continue
+            dist = tree.query(centres, k=1)[0]
+            cells[d] = np.where(dist + r <= v.threshold, _IN, np.where(dist - r > v.threshold, _OUT, _CROSSED))
+            zlo[d] = (v.ranges[d][:, 0] - RANGE_TOL - LOWER) / SPAN
+            zhi[d] = (v.ranges[d][:, 1] + RANGE_TOL - LOWER) / SPAN
+        return cls(cells, zlo, zhi)
+
+    def inside(self, v: Validity, g: np.ndarray) -> np.ndarray:
+        """Validity.inside of gaits (N, 5) float64."""
+        di = np.rint(g[:, DIRECTION]).astype(np.intp)
+        ok = (di == 0) | (di == 1)
+        di &= 1  # any valid row for the untrained ones (ok is False there); np.clip costs 3 us a call
+        z = (g[:, :DIRECTION] - LOWER) / SPAN
+        r = (z >= self.zlo[di]) & (z <= self.zhi[di])
+        ok &= r[:, 0] & r[:, 1] & r[:, 2] & r[:, 3]  # .all(axis=1) costs 3 us on small batches
+        c = (z * CELLS).astype(np.intp)
+        np.minimum(c, CELLS - 1, out=c)
+        np.maximum(c, 0, out=c)
+        state = self.cells[di, c @ _STRIDES]
+        ok &= state != _OUT
+        crossed = ok & (state == _CROSSED)
+        if crossed.any():
+            ok[crossed] = v.distance(g[crossed]) <= v.threshold
+        return ok

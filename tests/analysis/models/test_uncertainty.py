@@ -27,7 +27,7 @@ from analysis.models.predict import ForwardModel, ModelCardWarning, gaits_array
 from analysis.models.training import TrainSettings, train, train_ensemble
 from analysis.models.validity import Validity, build_validity
 from bench.cli import main
-from domain.tables import PAPER_GRID, paper_table
+from domain.tables import LOWER, PAPER_GRID, UPPER, paper_table
 from tests.analysis.models.conftest import TEST_EPOCHS
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
 
@@ -95,6 +95,30 @@ def test_a_hole_in_the_data_is_outside():
     assert v.in_ranges(corner).all() and not v.inside(corner).any()
     edge = np.array([[1.5, 55.0, 15.0, 0.0, 0], [1.5, 25.0, 25.0, 0.0, 0]], np.float32)
     assert v.inside(edge).all()
+
+
+def test_the_cell_index_gives_exactly_the_definition():
+    """`inside` reads the distance rule from a cell index of the box (fast, for the search's small batches); it
+    must agree with the definition (ranges, then a tree query) everywhere: random gaits in and around the box,
+    both directions, gaits on the threshold's edge, an untrained direction, and a scattered small data set whose
+    threshold is smaller than a cell."""
+    rng = np.random.default_rng(3)
+    t = paper_table((0,))
+    keep = ~((t.stroke_amplitude_deg >= 32.5) & (t.pitch_amplitude_deg >= 32))
+    scattered = gaits_array(t.sample(40, random_state=1)).astype(float)
+    for points in (gaits_array(t[keep]).astype(float), scattered):
+        v = Validity.from_card({"validity": build_validity(points)})
+        lo, hi = LOWER - 0.1 * (UPPER - LOWER), UPPER + 0.1 * (UPPER - LOWER)
+        g = np.c_[lo + rng.random((20000, 4)) * (hi - lo), rng.integers(0, 3, 20000)]
+        # points at the threshold's edge: a training gait moved by the threshold (+- a little) in a random direction
+        step = rng.normal(size=(4000, 4))
+        step *= (v.threshold * rng.uniform(0.98, 1.02, 4000) / np.linalg.norm(step, axis=1))[:, None]
+        base = points[rng.integers(0, len(points), 4000)]
+        edge = np.c_[base[:, :4] + step * (UPPER - LOWER), np.zeros(4000)]
+        for gaits in (g, edge):
+            got, want = v.inside(gaits), v.inside_reference(gaits)
+            assert got.dtype == bool and np.array_equal(got, want)
+        assert 0 < v.inside(edge).mean() < 1  # the edge set does straddle the threshold
 
 
 def test_validity_is_evaluated_from_the_card_alone(trained, data):
