@@ -24,6 +24,7 @@ import pandas as pd
 
 from analysis.extract import GaitRows, Settings, _means, extract_gait
 from analysis.quality import FLAG_NAMES
+from bench.integrity import check_recording
 from domain.checksum import IntegrityError, sha256_of, verify_file
 from domain.gait import GAIT_COLUMNS
 from domain.recording.reader import RecordingError, read_recording
@@ -84,6 +85,7 @@ def _refuse_repeated(directories: list[str | Path]) -> None:
 def _one(args: tuple[str, Settings, bool]) -> tuple[str, GaitRows | None, str, int]:
     path, settings, recover = args
     try:
+        check_recording(path)  # a done gait of a campaign directory: its sha256 in the journal
         rec = read_recording(path, recover=recover)
         rows = extract_gait(rec, settings)
         rows.path = path

@@ -24,6 +24,7 @@ from bench import __version__, logs
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import journal as jn
+from bench import lock as lk
 from bench import planner as pn
 from bench.device import DeviceError, DeviceLost
 from bench.estimate import duration
@@ -123,10 +124,27 @@ def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui:
           observers: list[Any] | None = None, accept_calibration: bool = False, interactive: bool = True,
           live_view: Callable[[Path, int], Any] | None = None) -> Outcome:
     """`finbench run`: a new campaign in OUT_DIR. The device is connected before anything is written, so a
-    calibration fitted on another board is refused with nothing made (unless `accept_calibration`)."""
-    with logs.CampaignLog() as clog:  # the warnings from here on go to OUT_DIR/finbench.log once it exists
-        return _start(campaign_path, out_dir, device, yes, ui, open_link, confirm, now, observers,
-                      accept_calibration, interactive, live_view, clog)
+    calibration fitted on another board is refused with nothing made (unless `accept_calibration`). OUT_DIR is
+    locked (bench.lock) for the whole run; a run refused before it wrote anything leaves no directory behind."""
+    made = not out_dir.exists()
+    lock = _lock(out_dir, "run")
+    try:
+        with logs.CampaignLog() as clog:  # the warnings from here on go to OUT_DIR/finbench.log once it exists
+            return _start(campaign_path, out_dir, device, yes, ui, open_link, confirm, now, observers,
+                          accept_calibration, interactive, live_view, clog)
+    finally:
+        lock.release(remove_empty_dir=made)
+
+
+def _lock(out_dir: Path, command: str) -> lk.CampaignLock:
+    """The campaign directory's lock (one writer at a time), or SetupError naming its holder."""
+    try:
+        lock = lk.CampaignLock(out_dir, command).acquire()
+    except lk.LockError as exc:
+        raise SetupError(str(exc)) from None
+    if lock.recovered:
+        log.info("%s: took over the lock of PID %s (no longer running)", out_dir, lock.recovered.get("pid"))
+    return lock
 
 
 def _start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui: UI,
@@ -137,6 +155,10 @@ def _start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui
     if (out_dir / jn.JOURNAL_NAME).exists():
         raise SetupError(f"{out_dir} already holds a campaign; `finbench resume {out_dir}` continues it, or "
                          "choose a new --out directory")
+    others = sorted(p.name for p in out_dir.iterdir() if p.name != lk.LOCK_NAME)
+    if others:  # an output directory must be empty or a campaign's (resume): never mix a campaign into others
+        raise SetupError(f"{out_dir}: not empty and not a campaign directory (holds {', '.join(others[:3])}"
+                         f"{', ...' if len(others) > 3 else ''}); choose a new or empty --out directory")
     url = DeviceUrl.parse(c.device)  # the one parse of the device URL; the value is handed along from here
     check_material(c, url)
     check_url(url)  # a recording or a port that is not there: refused before OUT_DIR is made
@@ -146,6 +168,9 @@ def _start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui
     observers = observers if observers is not None else []  # the caller's list: it closes what is added (--view)
     runner = Runner(Context(c, out_dir, url, calibration, open_link, ui, observers), None, None)  # type: ignore
     failure = _connect(runner)
+    if failure is not None and not isinstance(failure, DeviceFaulted):  # the device never answered: make nothing
+        runner.disconnect()
+        raise SetupError(f"{failure}; nothing was written to {out_dir}: fix the device or its URL and run again")
     try:
         return _start_connected(c, campaign_path, out_dir, url, calibration, steps, runner, failure, ui,
                                 accept_calibration, live_view, now, clog)
@@ -260,9 +285,13 @@ def resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: b
            clear_fault: bool = False, observers: list[Any] | None = None, interactive: bool = True,
            live_view: Callable[[Path, int], Any] | None = None) -> Outcome:
     """`finbench resume`: exactly the gaits not done, after checking campaign, device identity and material."""
-    with logs.CampaignLog() as clog:  # DIR/finbench.log, once the resume is accepted (with what was said before)
-        return _resume(out_dir, campaign_path, device, yes, ui, open_link, confirm, now, clear_fault, observers,
-                       interactive, live_view, clog)
+    lock = _lock(out_dir, "resume")  # one writer: a resume while a run is active is refused, touching nothing
+    try:
+        with logs.CampaignLog() as clog:  # DIR/finbench.log, once the resume is accepted (with what was said before)
+            return _resume(out_dir, campaign_path, device, yes, ui, open_link, confirm, now, clear_fault, observers,
+                           interactive, live_view, clog)
+    finally:
+        lock.release()
 
 
 def _resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: bool, ui: UI,
@@ -473,6 +502,8 @@ def _run(runner: Runner, steps: list[cp.GaitStep] | pn.PlannedSteps, failure: Ba
                                            f"tank time in {exc.attempts} attempts produced nothing kept", 2)
         except DeviceFaulted as exc:
             runner.stop_actuators()
+            if exc is failure:  # latched at connect: the runner never ran, so the journal is told here
+                journal.session("fault", reason=str(exc), at="connect")
             return _halt(journal, out_dir, f"campaign stopped: {exc}", 2)
         except (DeviceError, TransportError, OSError) as exc:  # lost for good, refused, wrong version, replay refusal
             journal.session("halted", reason=str(exc))
@@ -504,7 +535,7 @@ def _halt(journal: jn.Journal, out_dir: Path, line: str, code: int) -> Outcome:
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # unique per process
     with open(tmp, "wb") as fh:
         fh.write(data)
         fh.flush()

@@ -37,6 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "interpolate": ("analysis.cli_models:interpolate", "Predict the paper's dense gait grid to Parquet."),
     "report": ("analysis.cli_report:report", "Build the analyst's HTML report from a dataset (and models)."),
     "fault-proxy": ("bench.cli_fault_proxy:fault_proxy", "Forward bytes between two ports with seeded faults."),
+    "verify": ("analysis.cli_verify:verify", "Check a campaign, dataset or models folder against its checksums."),
 }
 
 

@@ -67,18 +67,28 @@ def status(directory: Path, show_all: bool) -> None:
             click.echo(f"{e.gait_id:40} {e.state:8} {e.attempts:>5}  {e.reason or e.file}")
     if more:
         click.echo(f"... and {more} more not done (`finbench status {directory} --all` lists every gait)")
-    if state.complete:
+    from bench.integrity import campaign_problems
+
+    problems = campaign_problems(directory)  # done files against the journal's sha256
+    for line in problems:
+        click.echo(f"changed: {line}", err=True)
+    if state.complete and not problems:
         click.echo("all gaits done" + (f" ({len(groups['skipped'])} skipped by the attainable-region policy)"
                                        if groups["skipped"] else ""))
+    if problems:
+        raise click.ClickException(f"{len(problems)} done recording(s) differ from the journal (listed above); "
+                                   "restore them from a backup, or `finbench verify` to check again")
 
 
 def _recording(path: Path) -> None:
     """One recording: its kind, device, settings (the campaign gait or the closed loop's), samples and channels."""
     import json
 
+    from bench.integrity import check_recording
     from domain.recording.reader import RecordingError, read_recording
 
     try:
+        check_recording(path)
         rec = read_recording(path)
     except RecordingError as exc:
         raise click.ClickException(str(exc)) from None

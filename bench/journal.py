@@ -78,7 +78,7 @@ class Journal:
             raise JournalError(f"{journal.path} exists: this directory holds a campaign; use `finbench resume "
                                f"{journal.path.parent}` or choose a new --out directory")
         journal.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = journal.path.with_name(f".{JOURNAL_NAME}.tmp")
+        tmp = journal.path.with_name(f".{JOURNAL_NAME}.{os.getpid()}.tmp")  # unique per process
         lines = [{"type": "campaign", "format_version": FORMAT_VERSION, **header}]
         lines += [e.to_record() for e in entries]
         with open(tmp, "w", encoding="utf-8") as fh:
@@ -133,6 +133,9 @@ def read(directory: str | Path) -> JournalState:
                 continue
             raise JournalError(f"{path}:{number}: corrupt journal line (not JSON); restore the file from a backup "
                                "or move the damaged line out") from None
+        if not isinstance(record, dict):
+            raise JournalError(f"{path}:{number}: journal line is not a JSON object; restore the file from a backup "
+                               "or move the damaged line out")
         kind = record.get("type")
         if kind == "campaign":
             state = JournalState(header=record)
@@ -140,7 +143,15 @@ def read(directory: str | Path) -> JournalState:
             raise JournalError(f"{path}:{number}: journal does not start with its campaign header")
         elif kind == "gait":
             fields = {k: v for k, v in record.items() if k != "type"}
-            state.gaits[record["gait_id"]] = GaitEntry(**fields)
+            try:
+                entry = GaitEntry(**fields)
+            except TypeError:
+                raise JournalError(f"{path}:{number}: gait line of the wrong shape (fields {sorted(fields)}); "
+                                   "restore the file from a backup or move the damaged line out") from None
+            if not isinstance(entry.gait_id, str) or entry.state not in STATES:
+                raise JournalError(f"{path}:{number}: gait line with a bad gait_id or state {entry.state!r}; "
+                                   "restore the file from a backup or move the damaged line out")
+            state.gaits[entry.gait_id] = entry
         elif kind == "session":
             state.sessions.append(record)
         elif kind == "plan":

@@ -203,8 +203,8 @@ def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNe
         raise ModelLoadError(f"{weights}: weights file missing; restore it or re-train with `finbench train`")
     problem = changed(weights, card["weights"].get("sha256"))  # the one checksum helper (domain.checksum)
     if problem is not None:
-        raise ModelLoadError(f"{weights}: weights corrupted (SHA-256 differs from its card {card_path.name}: {problem}); "
-                             f"restore the file or re-train with `finbench train`")
+        raise ModelLoadError(f"{weights}: weights corrupted (SHA-256 differs from its card {card_path.name}: "
+                             f"{problem}); restore the file or re-train with `finbench train`")
     try:
         state = torch.load(weights, map_location="cpu", weights_only=True)
         members = int((card.get("ensemble") or {}).get("members") or 0)

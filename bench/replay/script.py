@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import journal as jn
+from bench.integrity import check_recording
 from domain.recording.reader import RecordingError, read_recording
 from protocol.framing import FrameDecoder
 from protocol.messages import SAMPLE_DTYPE, Heartbeat, Samples, SetGait
@@ -190,6 +191,7 @@ def load(path: str | Path, source: str | None = None) -> Script:
     seen_blocks: set[int] = set()
     for gi, file in enumerate(recording_paths(path)):
         try:
+            check_recording(file)  # a done gait of a campaign directory: its sha256 in the journal
             rec = read_recording(file, wire=True, attachments=True, topics=SIDE_TOPICS)
         except RecordingError as exc:
             raise ScriptError(f"{exc} (cannot replay it)") from None

@@ -21,10 +21,22 @@ class PortProcess:
         ready, _, _ = select.select([self.process.stdout], [], [], 10.0)
         line = self.process.stdout.readline() if ready else ""
         if not line.startswith("PORT "):
-            self.stop()
-            err = (self.process.stderr.read() if self.process.stderr else "").strip()
+            err = self._stop_reading_stderr()
             raise TransportError(f"{self.name} did not start: {err or line.strip() or 'no PORT line within 10 s'}")
         return line.split(None, 1)[1].strip()
+
+    def _stop_reading_stderr(self) -> str:
+        """Stop a child that failed to start and return its own error message as one line (its stderr is read
+        before the pipes close: the message names what it refused, e.g. a bad URL option)."""
+        if self.process.poll() is None:
+            self.process.terminate()
+        try:
+            _, err = self.process.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            _, err = self.process.communicate()
+        lines = [x.strip() for x in (err or "").splitlines() if x.strip()]
+        return "; ".join(lines)[:300]
 
     def stop(self) -> None:
         """Terminates the process (kills it if it does not exit within 5 s) and closes its pipes."""
