@@ -72,6 +72,8 @@ static void accumulate(acc_t *a, fin_plant_t *pl, const uint16_t *adc, int cyc, 
     extrema(&a->pmin[0], &a->pmax[0], t.pitch_deg);
     extrema(&a->smin[1], &a->smax[1], NOMINAL(STROKE_POT, adc[FIN_ADC_STROKE_POT]));
     extrema(&a->pmin[1], &a->pmax[1], NOMINAL(PITCH_POT, adc[FIN_ADC_PITCH_POT]));
+    r->stroke_power_w += t.supply_v * t.stroke_current_a;
+    r->pitch_power_w += t.supply_v * t.pitch_current_a;
     r->lift_n += t.lift_n;
     r->side_n += t.side_n;
     a->thr_adc += NOMINAL(LOAD_X, adc[FIN_ADC_LOAD_X]) - a->tare[0];
@@ -108,6 +110,8 @@ static void reduce(acc_t *a, const fin_calib_opts_t *o, double freq, fin_calib_r
     }
     r->thrust_std_n = nc > 1 ? sqrt(vt / (nc - 1)) : 0.0;
     r->power_std_w = nc > 1 ? sqrt(vp / (nc - 1)) : 0.0;
+    r->stroke_power_w /= (double)a->n_adc;
+    r->pitch_power_w /= (double)a->n_adc;
     r->lift_n /= (double)a->n_adc;
     r->side_n /= (double)a->n_adc;
     r->thrust_adc_n = a->thr_adc / (double)a->n_adc;

@@ -10,6 +10,7 @@ typedef struct {
     double stroke_amp_true_deg, pitch_amp_true_deg; /* half peak-to-peak over the analysis window */
     double stroke_amp_pot_deg, pitch_amp_pot_deg;   /* same from the pot ADC, nominal scaling */
     double thrust_n, lift_n, side_n, power_w;       /* true means over the analysis window */
+    double stroke_power_w, pitch_power_w;           /* the two axes' shares of power_w (supply_v x bridge current) */
     double thrust_std_n, power_std_w;               /* cycle-to-cycle std (sample, over the window's cycles) */
     double thrust_adc_n, power_adc_w;               /* from the ADC, nominal scaling, load cell tared at rest */
     double stroke_i_peak_a, pitch_i_peak_a;         /* peak |bridge current| */

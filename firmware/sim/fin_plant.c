@@ -54,6 +54,7 @@ fin_status_t fin_plant_init(fin_plant_t *p, const fin_material_t *m, uint64_t se
         st = fin_servo_init(&p->servo[1], mp->pitch_km, mp->pitch_r_ohm, mp->pitch_eff, j_pitch, mp->pitch_inl_a,
                             mp->pitch_wnl_rad_s, mp->pitch_coulomb_frac);
     if (st != FIN_OK) return st;
+    p->servo[0].supply_sinks = p->servo[1].supply_sinks = mp->supply_sinks_current > 0.5;
     fin_rng_t board;
     fin_rng_seed(&board, seed ^ 0xB0A4Du);
     st = fin_sensors_init(&p->sensors, &p->m.s, &board);

@@ -15,6 +15,7 @@ fin_status_t fin_servo_init(fin_servo_t *s, double km, double r_ohm, double eff,
     s->r_ohm = r_ohm;
     s->eff = eff;
     s->j = j;
+    s->supply_sinks = 1;
     double tau_nl = eff * km * inl_a;
     s->tau_coulomb = coulomb_frac * tau_nl;
     s->b_visc = (1.0 - coulomb_frac) * tau_nl / wnl_rad_s;
@@ -35,5 +36,6 @@ fin_status_t fin_servo_step(fin_servo_t *s, double tau_load, double v_supply, do
     s->angle += dt * w;
     s->i_motor = (v - s->km * w) / s->r_ohm;
     s->i_supply = (v / v_supply) * s->i_motor; /* ideal H-bridge: duty x armature current (negative = regeneration) */
+    if (!s->supply_sinks && s->i_supply < 0.0) s->i_supply = 0.0; /* regeneration braked in the bridge, not returned */
     return FIN_OK;
 }
