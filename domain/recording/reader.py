@@ -29,6 +29,7 @@ from mcap.stream_reader import CRCValidationError
 from mcap_protobuf.decoder import DecoderFactory
 
 from domain.recording import FORMAT_VERSION, METADATA_NAME
+from domain.recording.timeline import Timeline
 from protocol.messages import SAMPLE_DTYPE
 
 #: the topics extraction reads (the raw byte channels are for replay)
@@ -63,8 +64,13 @@ class Recording:
     attachments: dict[str, bytes] = field(default_factory=dict)  #: name -> data (e.g. campaign.toml)
     message_counts: dict[str, int] = field(default_factory=dict)  #: topic -> messages read
     messages: dict[str, list[Any]] = field(default_factory=dict)  #: side topic -> decoded protobuf messages
-    wire: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)  #: "tx"/"rx" -> [(log_time_ns, chunk)]
+    wire: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)  #: "tx"/"rx" -> [(host time ns, chunk)]
     blocks: np.ndarray = field(default_factory=lambda: np.zeros(0, BLOCK_DTYPE))  #: the SAMPLES blocks, file order
+
+    @property
+    def timeline(self) -> Timeline | None:
+        """Device time -> log time (format 2); None for a format-1 file, whose log_time was the host's read time."""
+        return Timeline.from_metadata(self.metadata)
 
     @property
     def calibration(self) -> dict[str, Any]:
@@ -220,14 +226,20 @@ def _decoded(messages: Iterable[tuple[Any, Any, Any]], col: _Collector) -> Itera
     for schema, channel, message in messages:
         topic = channel.topic
         if not col.needs_decoding(topic):
-            yield topic, None, message.log_time
+            yield topic, None, _wire_time(topic, message)
             continue
         decoder = decoders.get(channel.id)
         if decoder is None:
             decoder = decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
             if decoder is None:
                 raise ValueError(f"channel {topic} is {channel.message_encoding!r}, not finbench's protobuf")
-        yield topic, decoder(message.data), message.log_time
+        yield topic, decoder(message.data), _wire_time(topic, message)
+
+
+def _wire_time(topic: str, message: Any) -> int:
+    """The raw byte channels' host time: publish_time (format 2, whose log_time is device time; in format 1 both are
+    the host's time); the other channels' log_time."""
+    return message.publish_time if topic in WIRE_TOPICS else message.log_time
 
 
 def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validate: bool,

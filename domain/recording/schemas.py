@@ -6,12 +6,14 @@ from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
+from domain.channels import CHANNELS
 from protocol.messages import SAMPLE_DTYPE
 
 _F = descriptor_pb2.FieldDescriptorProto
 _SCALAR = {
     "uint32": _F.TYPE_UINT32,
     "uint64": _F.TYPE_UINT64,
+    "fixed32": _F.TYPE_FIXED32,
     "sint32": _F.TYPE_SINT32,
     "float": _F.TYPE_FLOAT,
     "double": _F.TYPE_DOUBLE,
@@ -56,6 +58,13 @@ MESSAGES: dict[str, list[tuple[str, str, bool]]] = {
                   ("inside_domain", "bool", False)],
 }
 
+#: /fin/calibrated (domain.recording.calibrated): one sample in engineering units, the unit ending each name (its time
+#: is the message's log_time); fixed-width fields (fixed32, float)
+CALIBRATED_UNITS: dict[str, str] = {
+    "stroke_deg": "deg", "pitch_deg": "deg", "cmd_stroke_deg": "deg", "cmd_pitch_deg": "deg",
+    **{c.signal: c.unit for c in CHANNELS if c.signal not in ("stroke_deg", "pitch_deg")}, "power_w": "W"}
+MESSAGES["CalibratedSample"] = [("sample_index", "fixed32", False), ("cycle", "fixed32", False)] + [
+    (n, "float", False) for n in CALIBRATED_UNITS]
 #: topic -> message name (docs/architecture.md, "Recording")
 TOPICS = {
     "/fin/samples": "SampleBlock",
@@ -71,6 +80,7 @@ TOPICS = {
 #: topics registered on their first message only (a campaign's gait recordings do not carry them)
 LAZY_TOPICS = {
     "/loop/cycle": "LoopCycle",  #: a closed loop's decision per cycle: predicted interval beside the measured means
+    "/fin/calibrated": "CalibratedSample",  #: samples in units (written at finish; absent with calibrated_hz = 0)
 }
 
 
@@ -102,3 +112,4 @@ Truth = CLASSES["Truth"]
 LinkStats = CLASSES["LinkStats"]
 LoopCycle = CLASSES["LoopCycle"]
 RawBytes = CLASSES["RawBytes"]
+CalibratedSample = CLASSES["CalibratedSample"]

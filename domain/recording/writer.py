@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
@@ -18,7 +19,8 @@ from mcap_protobuf.schema import register_schema
 from domain import __version__
 from domain.checksum import sha256_of
 from domain.gait import Gait
-from domain.recording import FORMAT_VERSION, METADATA_NAME, can_frames, schemas
+from domain.recording import FORMAT_VERSION, METADATA_NAME, calibrated, can_frames, schemas
+from domain.recording.timeline import Timeline
 from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR, SAMPLE_DTYPE, EventKind, FaultFlag, State
 
 CHUNK_SIZE = 64 * 1024  #: small chunks bound what a crash can lose (DESIGN.md section 5)
@@ -56,14 +58,25 @@ class Finished:
 
 
 class GaitRecorder:
-    """Writes one gait's recording. Use `finish()` to publish it, `abort()` to throw the partial file away."""
+    """Writes one gait's recording. Use `finish()` to publish it, `abort()` to throw the partial file away.
+
+    Every message's log_time is its device time on the recording's timeline (domain.recording.timeline); the `host_ns`
+    each method takes is the host's wall clock when the message came in (or was made), stored as its publish_time.
+    A message without a device time of its own (gait, tare, truth, link stats, raw bytes, a closed loop's cycle) is
+    placed at the newest device time seen; those before the first device time are held back and written
+    at it, so a file's log-time span is the device time it covers.
+    """
 
     def __init__(self, directory: str | Path, gait_id: str, metadata: dict[str, Any],
                  attachments: dict[str, tuple[str, bytes]] | None = None, log_time_ns: int = 0,
-                 compression: CompressionType = CompressionType.ZSTD, chunk_size: int = CHUNK_SIZE) -> None:
+                 compression: CompressionType = CompressionType.ZSTD, chunk_size: int = CHUNK_SIZE, *,
+                 timeline: Timeline | None = None, calibrated_hz: float = calibrated.CALIBRATED_HZ) -> None:
         """Open `DIR/.GAIT_ID.mcap.partial`; metadata values that are not strings are stored as JSON.
 
         `attachments` maps a name to (media type, bytes), e.g. {"campaign.toml": ("application/toml", text)}.
+        `timeline`: the session's (its anchors go in the metadata); None: anchored at the first device time seen, on
+        the host clock of that moment (the metadata is then written at that moment). `calibrated_hz`: the rate of
+        /fin/calibrated (0: none). `log_time_ns`: the attachments' time (default: the timeline's wall anchor).
         """
         self.directory = Path(directory)
         self.gait_id = gait_id
@@ -81,32 +94,94 @@ class GaitRecorder:
             self._channels[topic] = self._w.register_channel(topic, "protobuf", schema_ids[name])
         self._raw_offset = {"/raw/tx": 0, "/raw/rx": 0}
         self._seq: dict[str, int] = dict.fromkeys([*schemas.TOPICS, can_frames.TOPIC], 0)
-        strings = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
-        self._w.add_metadata(METADATA_NAME, strings)
+        self._metadata = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
+        self._calibration = _as_dict(metadata.get("calibration", {}))
+        self._timeline = timeline
+        self._device_now_us: float | None = None  #: the newest device time seen (None: none yet)
+        self._pending: list[tuple[str, Any, int]] = []  #: (topic, message, host ns) held back until a device time
+        self._clock: tuple[list[int], list[float]] = ([], [])  #: (host ns, device us) of each SAMPLES block
+        self._calibrated_hz = calibrated_hz
+        self._every, self._period_us = 0, 0.0  #: the newest block's decimation and sample period
+        self._kept: list[np.ndarray] = []  #: the kept samples (SAMPLE_DTYPE rows) with their index and time
+        self._kept_at: list[tuple[np.ndarray, np.ndarray]] = []
+        self._tare: dict[str, Any] | None = None
+        if timeline is not None:
+            self._write_metadata()
+        at = log_time_ns or (timeline.wall_anchor_ns if timeline is not None else time.time_ns())
         for name, (media_type, data) in (attachments or {}).items():
-            self._w.add_attachment(log_time_ns, log_time_ns, name, media_type, data)
+            self._w.add_attachment(at, at, name, media_type, data)
         self.samples_received = 0
         self._closed = False
 
+    # ------------------------------------------------------------------ the timeline
+
+    def _write_metadata(self) -> None:
+        assert self._timeline is not None
+        self._w.add_metadata(METADATA_NAME, {**self._metadata, "timeline": json.dumps(self._timeline.to_dict())})
+
+    def _seen(self, device_us: float, host_ns: int) -> None:
+        """A device time came in: anchor the timeline on the first, then write what was held back at it."""
+        if self._device_now_us is None:
+            if self._timeline is None:
+                self._timeline = Timeline(int(host_ns) or time.time_ns(), int(device_us))
+                self._write_metadata()
+            self._device_now_us = device_us
+            pending, self._pending = self._pending, []
+            for topic, message, host in pending:
+                self._write(topic, message, device_us, host)
+        elif device_us > self._device_now_us:
+            self._device_now_us = device_us
+
+    @property
+    def timeline(self) -> Timeline | None:
+        """The recording's timeline (None while a lazily anchored one has seen no device time)."""
+        return self._timeline
+
+    @property
+    def log_end_ns(self) -> int:
+        """The log time of the newest device time seen (0: none yet)."""
+        if self._timeline is None or self._device_now_us is None:
+            return 0
+        return self._timeline.log_time_ns(self._device_now_us)
+
     # ------------------------------------------------------------------ channels
 
-    def _put(self, topic: str, message: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+    def _write(self, topic: str, message: Any, device_us: float, host_ns: int) -> None:
+        assert self._timeline is not None
         self._seq[topic] += 1
-        self._w.add_message(self._channels[topic], log_time_ns, message.SerializeToString(),
-                            log_time_ns if publish_time_ns is None else publish_time_ns, self._seq[topic])
+        t = self._timeline.log_time_ns(device_us)
+        self._w.add_message(self._channels[topic], t, message.SerializeToString(), max(0, int(host_ns)) or t,
+                            self._seq[topic])
 
-    def can_frame(self, frame: Any, log_time_ns: int) -> None:
+    def _put(self, topic: str, message: Any, host_ns: int, device_us: float | None = None) -> None:
+        """Write at `device_us` (default: the newest device time; held back before the first), host time as
+        publish_time."""
+        if device_us is not None:
+            self._seen(device_us, host_ns)
+        if self._device_now_us is None:
+            self._pending.append((topic, message, host_ns))
+            return
+        self._write(topic, message, self._device_now_us if device_us is None else device_us, host_ns)
+
+    def can_frame(self, frame: Any, host_ns: int) -> None:
         """One raw CAN frame seen on the bus (a domain.recording.can_frames.CapturedFrame), for can-export.
 
-        The /can/frames channel is registered on the first frame, so serial recordings do not carry it.
+        The /can/frames channel is registered on the first frame, so serial recordings do not carry it. Frames are
+        written after the gait (the runner drains its capture): each is placed at the device time its host time
+        falls at between the SAMPLES blocks' receive times.
         """
         if can_frames.TOPIC not in self._channels:
             self._channels[can_frames.TOPIC] = can_frames.register(self._w)
         self._seq[can_frames.TOPIC] += 1
-        self._w.add_message(self._channels[can_frames.TOPIC], log_time_ns, can_frames.encode(frame), log_time_ns,
+        hosts, devices = self._clock
+        if self._timeline is None or not hosts:
+            t = int(host_ns)
+        else:
+            t = self._timeline.log_time_ns(float(np.interp(host_ns, hosts, devices)))
+        self._w.add_message(self._channels[can_frames.TOPIC], t, can_frames.encode(frame), int(host_ns) or t,
                             self._seq[can_frames.TOPIC])
 
-    def loop_cycle(self, values: dict[str, Any], log_time_ns: int) -> None:
+    def loop_cycle(self, values: dict[str, Any], host_ns: int) -> None:
         """A closed loop's cycle (schemas.MESSAGES["LoopCycle"] fields: the decision's predicted interval beside
         the measured cycle means); /loop/cycle is registered on the first one."""
         topic = "/loop/cycle"
@@ -115,70 +190,117 @@ class GaitRecorder:
             self._channels[topic] = self._w.register_channel(topic, "protobuf", register_schema(self._w, cls))
             self._seq[topic] = 0
         names = [name for name, _, _ in schemas.MESSAGES["LoopCycle"]]
-        self._put(topic, schemas.LoopCycle(**{k: values[k] for k in names}), log_time_ns)
+        self._put(topic, schemas.LoopCycle(**{k: values[k] for k in names}), host_ns)
 
-    def raw(self, direction: str, data: bytes, log_time_ns: int) -> None:
+    def raw(self, direction: str, data: bytes, host_ns: int) -> None:
         """Bytes as written to (`tx`) or read from (`rx`) the device, in the chunks they moved in."""
         topic = f"/raw/{direction}"
-        self._put(topic, schemas.RawBytes(offset=self._raw_offset[topic], data=data), log_time_ns)
+        self._put(topic, schemas.RawBytes(offset=self._raw_offset[topic], data=data), host_ns)
         self._raw_offset[topic] += len(data)
 
-    def samples(self, msg: Any, log_time_ns: int) -> None:
-        """A SAMPLES frame as one SampleBlock (packed repeated field per sample field)."""
+    def samples(self, msg: Any, host_ns: int) -> None:
+        """A SAMPLES frame as one SampleBlock (packed repeated field per sample field), at its first sample's time."""
         items = msg.samples
         block = schemas.SampleBlock(first_index=msg.first_index, t0_us=msg.t0_us, period_us=msg.period_us,
                                     count=len(items), **{n: items[n].tolist() for n in SAMPLE_DTYPE.names})
-        self._put("/fin/samples", block, log_time_ns, msg.t0_us * 1000)
-        self.samples_received += len(items)
+        self._put("/fin/samples", block, host_ns, msg.t0_us)
+        n = len(items)
+        if n:
+            last_us = msg.t0_us + (n - 1) * msg.period_us
+            self._seen(last_us, host_ns)
+            self._clock[0].append(int(host_ns))
+            self._clock[1].append(float(last_us))
+            self._keep(msg)
+        self.samples_received += n
 
-    def event(self, msg: Any, log_time_ns: int) -> None:
+    def _keep(self, msg: Any) -> None:
+        """Keep the samples /fin/calibrated will carry: index divisible by N, N from the block's own sample period
+        (a block sent before CONFIGURE took effect runs at the device's default rate)."""
+        every = calibrated.every_nth(msg.period_us, self._calibrated_hz)
+        if not every:
+            return
+        self._every, self._period_us = every, float(msg.period_us)
+        index = msg.first_index + np.arange(len(msg.samples), dtype=np.int64)
+        keep = index % every == 0
+        if keep.any():
+            self._kept.append(msg.samples[keep])
+            self._kept_at.append((index[keep], msg.t0_us + (index[keep] - msg.first_index) * float(msg.period_us)))
+
+    def event(self, msg: Any, host_ns: int) -> None:
         kind = _name(EventKind, msg.kind)
         self._put("/fin/events", schemas.Event(kind=kind, kind_id=int(msg.kind), device_time_us=msg.device_time_us,
                                                cycle=msg.cycle, sample_index=msg.sample_index),
-                  log_time_ns, msg.device_time_us * 1000)
+                  host_ns, msg.device_time_us)
 
-    def status(self, msg: Any, log_time_ns: int) -> None:
+    def status(self, msg: Any, host_ns: int) -> None:
         self._put("/fin/status", schemas.Status(state=_name(State, msg.state), state_id=int(msg.state),
                                                 fault_flags=int(msg.fault_flags), faults=fault_names(msg.fault_flags),
                                                 device_time_us=msg.device_time_us,
                                                 samples_dropped=msg.samples_dropped),
-                  log_time_ns, msg.device_time_us * 1000)
+                  host_ns, msg.device_time_us)
 
-    def tare(self, msg: Any, log_time_ns: int) -> None:
-        self._put("/fin/tare", schemas.Tare(offset_x=msg.offset_x, offset_y=msg.offset_y, offset_z=msg.offset_z,
-                                            samples=msg.samples), log_time_ns)
+    def tare(self, msg: Any, host_ns: int) -> None:
+        tare = schemas.Tare(offset_x=msg.offset_x, offset_y=msg.offset_y, offset_z=msg.offset_z, samples=msg.samples)
+        self._tare = {f.name: getattr(tare, f.name) for f in tare.DESCRIPTOR.fields}  # float32, as the reader has it
+        self._put("/fin/tare", tare, host_ns)
 
-    def truth(self, msg: Any, log_time_ns: int) -> None:
+    def truth(self, msg: Any, host_ns: int) -> None:
         fields = {name: getattr(msg, name) for name, _, _ in schemas.MESSAGES["Truth"]}
-        self._put("/fin/truth", schemas.Truth(**fields), log_time_ns)
+        self._put("/fin/truth", schemas.Truth(**fields), host_ns)
 
-    def gait(self, step: dict[str, Any], cycles: int, log_time_ns: int) -> None:
+    def gait(self, step: dict[str, Any], cycles: int, host_ns: int) -> None:
         """The commanded gait and its attainable-region decision: a campaign step's JSON form (GaitStep.to_dict())."""
         requested = Gait.from_dict(step["requested"])
         self._put("/fin/gait", schemas.Gait(
             index=step["index"], gait_id=step["gait_id"], **Gait.from_dict(step["gait"]).to_dict(), cycles=cycles,
             attainable=step["attainable"], policy=step["policy"], action=step["action"],
             requested_stroke_amplitude_deg=requested.stroke_amplitude_deg,
-            requested_pitch_amplitude_deg=requested.pitch_amplitude_deg), log_time_ns)
+            requested_pitch_amplitude_deg=requested.pitch_amplitude_deg), host_ns)
 
-    def link_stats(self, stats: dict[str, int], log_time_ns: int) -> None:
+    def link_stats(self, stats: dict[str, int], host_ns: int) -> None:
         """Decoder error counts and sample accounting (keys: the LinkStats fields; missing ones are 0)."""
         names = [name for name, _, _ in schemas.MESSAGES["LinkStats"]]
-        self._put("/fin/link", schemas.LinkStats(**{k: int(stats.get(k, 0)) for k in names}), log_time_ns)
+        self._put("/fin/link", schemas.LinkStats(**{k: int(stats.get(k, 0)) for k in names}), host_ns)
 
     DISPATCH = {"SAMPLES": "samples", "EVENT": "event", "STATUS": "status", "TARE_RESULT": "tare",
                 "SIM_TRUTH": "truth"}
 
-    def frame(self, msg: Any, log_time_ns: int) -> None:
+    def frame(self, msg: Any, host_ns: int) -> None:
         """Record a decoded device message on its channel (ACK/NACK/INFO live in /raw/rx only)."""
         method = self.DISPATCH.get(type(msg).NAME)
         if method is not None:
-            getattr(self, method)(msg, log_time_ns)
+            getattr(self, method)(msg, host_ns)
+
+    def _write_calibrated(self) -> None:
+        """/fin/calibrated from the kept samples, with the gait's tare (written once the tare is known)."""
+        if not self._kept or self._timeline is None:
+            return
+        rows = np.concatenate(self._kept)
+        index = np.concatenate([i for i, _ in self._kept_at])
+        t_us = np.concatenate([t for _, t in self._kept_at])
+        order = np.argsort(index, kind="stable")
+        rows, index, t_us = rows[order], index[order], t_us[order]
+        out = calibrated.messages(self._calibration, self._tare, index, t_us, {n: rows[n] for n in SAMPLE_DTYPE.names})
+        if out is None:
+            return
+        cls = schemas.CLASSES[schemas.LAZY_TOPICS[calibrated.TOPIC]]
+        channel = self._w.register_channel(calibrated.TOPIC, "protobuf", register_schema(self._w, cls),
+                                           calibrated.channel_metadata(self._every, self._period_us))
+        for seq, (device_us, data) in enumerate(out, 1):
+            t = self._timeline.log_time_ns(device_us)
+            self._w.add_message(channel, t, data, t, seq)
 
     # ------------------------------------------------------------------ completion
 
     def finish(self) -> Finished:
-        """Write the summary, fsync, rename to the final name, fsync the directory; return path and checksum."""
+        """Write /fin/calibrated and the summary, fsync, rename to the final name, fsync the directory; return path
+        and checksum. A recording that saw no device time is placed at its timeline's (or the host's) time."""
+        if self._device_now_us is None:
+            if self._timeline is None:
+                self._timeline = Timeline(time.time_ns(), 0)
+                self._write_metadata()
+            self._seen(self._timeline.device_anchor_us, 0)
+        self._write_calibrated()
         self._w.finish()
         self._fh.flush()
         os.fsync(self._fh.fileno())
@@ -198,6 +320,15 @@ class GaitRecorder:
             self._fh.close()
             self._closed = True
         self.partial.unlink(missing_ok=True)
+
+
+def _as_dict(value: Any) -> dict[str, Any]:
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except ValueError:
+            return {}
+    return value if isinstance(value, dict) else {}
 
 
 def _name(enum_cls: Any, value: int) -> str:
