@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import pty
+import signal
 import sys
 import time
 import tty
@@ -14,6 +15,14 @@ from bench.transport.base import TransportError
 from bench.transport.faults import FaultSchedule, FaultSpec, parse_fault_options
 
 MAX_LOOPS = 10**12  #: the forwarding loop is bounded (it ends on Ctrl-C, a lost port or --seconds long before)
+
+
+class _Terminated(Exception):
+    """SIGTERM: end the loop like Ctrl-C, so the child device is stopped and the fault stats are printed."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
 
 
 def _options(**values: object) -> dict[str, str]:
@@ -68,6 +77,7 @@ def fault_proxy(device: str, host: str, ber: float | None, drop: float | None, d
         read_host = lambda: other.read(max(1, other.in_waiting))  # noqa: E731
         write_host = other.write
     deadline = time.monotonic() + seconds if seconds > 0 else float("inf")
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         for _ in range(MAX_LOOPS):
             if time.monotonic() > deadline:
@@ -78,12 +88,13 @@ def fault_proxy(device: str, host: str, ber: float | None, drop: float | None, d
             got = link.read(4096)
             if got:
                 write_host(got)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Terminated):
         pass
     except OSError as exc:
         click.echo(f"finbench fault-proxy: port lost: {exc}", err=True)
         sys.exit(2)
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the cleanup short
         click.echo(f"faults: {link.stats()}", err=True)
         link.close()
 

@@ -13,7 +13,10 @@ class PortProcess:
 
     def __init__(self, args: list[str], name: str) -> None:
         self.name = name
-        self.process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # stdin is a pipe we never write: when this process ends, however it ends, the child sees it close (fin-sim
+        # then exits even before the host's first byte: firmware/port/host/host_link.c), so no orphan is left
+        self.process = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
         self.port = self._read_port_line()
 
     def _read_port_line(self) -> str:
@@ -47,6 +50,6 @@ class PortProcess:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-        for stream in (self.process.stdout, self.process.stderr):
+        for stream in (self.process.stdin, self.process.stdout, self.process.stderr):
             if stream:
                 stream.close()

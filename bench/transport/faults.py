@@ -24,6 +24,7 @@ flaky cable would.
 
 from __future__ import annotations
 
+import math
 import subprocess
 import time
 from collections.abc import Callable
@@ -86,7 +87,7 @@ def parse_fault_options(options: dict[str, str], url: str, seed: int = 0) -> Fau
     for name in ("stall_every", "disconnect_every", "reset_every", "reopen_fail", "fault_seed"):
         if getattr(spec, name) < 0:
             raise TransportError(f"bad {name}={getattr(spec, name)} in {url} (>= 0)")
-    if spec.stall_ms < 0:
+    if not (math.isfinite(spec.stall_ms) and spec.stall_ms >= 0):  # nan refused
         raise TransportError(f"bad stall_ms={spec.stall_ms} in {url} (>= 0)")
     if spec.fault_dir not in ("both", "rx", "tx"):
         raise TransportError(f"bad fault_dir={spec.fault_dir} in {url} (both, rx or tx)")

@@ -9,6 +9,7 @@ from read() after `stall_s` seconds of waiting with everything delivered. docs/r
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -34,7 +35,20 @@ def parse_replay_url(url: str | DeviceUrl) -> tuple[Path, float | None, float]:
     for key in options:
         if key not in REPLAY_OPTIONS:
             raise TransportError(f"unknown option '{key}' in {url} (valid: {', '.join(REPLAY_OPTIONS)})")
-    return path, parse_speed(options.get("speed", "1"), url), float(options.get("stall_s", STALL_S))
+    return path, parse_speed(options.get("speed", "1"), url), _stall_s(options.get("stall_s"), url)
+
+
+def _stall_s(text: str | None, url: DeviceUrl) -> float:
+    """stall_s: a finite number of seconds >= 0 (nan refused); TransportError otherwise."""
+    if text is None:
+        return STALL_S
+    try:
+        value = float(text)
+        if math.isfinite(value) and value >= 0:
+            return value
+    except ValueError:
+        pass
+    raise TransportError(f"bad stall_s '{text}' in {url} (seconds, a number >= 0)")
 
 
 def parse_speed(text: str, where: str) -> float | None:
@@ -43,7 +57,7 @@ def parse_speed(text: str, where: str) -> float | None:
         return None
     try:
         speed = float(text)
-        if speed > 0:
+        if math.isfinite(speed) and speed > 0:  # nan and inf refused
             return speed
     except ValueError:
         pass

@@ -7,6 +7,7 @@ neither SIM_OPTIONS nor FAULT_OPTIONS are refused by name.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import time
@@ -106,10 +107,21 @@ def parse_sim_url(url: str | DeviceUrl) -> tuple[str, dict[str, str]]:
         options[key] = value
     if "speed" in options and options["speed"] != "max":
         try:
-            if float(options["speed"]) <= 0:
+            speed = float(options["speed"])
+            if not (math.isfinite(speed) and speed > 0):  # nan and inf too
                 raise ValueError
         except ValueError:
             raise TransportError(f"bad speed '{options['speed']}' in {url} (a positive number or max)") from None
+    for key, low, what in (("seed", 0, "an integer >= 0"), ("grace_ms", 1, "an integer >= 1 (milliseconds)"),
+                           ("window_blocks", 1, "an integer >= 1")):
+        if key in options:  # range-checked here, so fin-sim is never started with a value it refuses
+            try:
+                value = int(options[key], 0 if key == "seed" else 10)
+                high = 2**63 if key == "seed" else 2**31
+                if not low <= value < high:
+                    raise ValueError
+            except ValueError:
+                raise TransportError(f"bad {key} '{options[key]}' in {url} ({what})") from None
     return material, options
 
 

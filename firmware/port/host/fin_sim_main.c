@@ -3,6 +3,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <getopt.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -98,7 +99,7 @@ static int parse_args(int argc, char **argv, sim_opts_t *o)
         case 's': o->seed = strtoull(optarg, &end, 0); if (*end) goto bad; break;
         case 'x':
             if (strcmp(optarg, "max") == 0) o->speed = 0.0;
-            else if ((o->speed = strtod(optarg, &end)) <= 0.0 || *end) goto bad;
+            else if (!((o->speed = strtod(optarg, &end)) > 0.0) || !isfinite(o->speed) || *end) goto bad; /* nan */
             break;
         case 'd': o->materials_dir = optarg; break;
         case 'g': o->grace_ms = (int)strtol(optarg, &end, 10); if (*end || o->grace_ms < 1) goto bad; break;

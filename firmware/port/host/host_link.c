@@ -8,6 +8,7 @@
 #include <pty.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -28,7 +29,20 @@ int host_link_open(host_link_t *l)
     int flags = fcntl(l->master, F_GETFL);
     if (flags < 0 || fcntl(l->master, F_SETFL, flags | O_NONBLOCK) != 0) return -1;
     host_input_init(&l->input);
+    /* a parent that started us with a pipe on stdin (bench/transport/child.py) is watched through it: its exit,
+       however it dies, closes the pipe, which is how a host that vanished before its first byte is noticed */
+    struct stat st;
+    l->watch_fd = (fstat(STDIN_FILENO, &st) == 0 && S_ISFIFO(st.st_mode)) ? STDIN_FILENO : -1;
     return 0;
+}
+
+/* Before the host's first byte our own slave fd hides its close from the master: the parent's pipe says instead.
+   poll with events 0 reports only POLLHUP/POLLERR/POLLNVAL, so nothing is read from stdin. */
+static bool parent_gone(const host_link_t *l, int timeout_ms)
+{
+    if (l->slave < 0 || l->watch_fd < 0) return false;
+    struct pollfd p = {.fd = l->watch_fd, .events = 0};
+    return poll(&p, 1, timeout_ms) > 0 && (p.revents & (POLLHUP | POLLERR | POLLNVAL));
 }
 
 void host_link_close(host_link_t *l)
@@ -42,10 +56,18 @@ int host_link_pull(host_link_t *l, int timeout_ms)
 {
     if (l->closed) return -1;
     if (timeout_ms != 0) {
-        struct pollfd p = {.fd = l->master, .events = POLLIN};
-        int r = poll(&p, 1, timeout_ms);
+        struct pollfd p[2] = {{.fd = l->master, .events = POLLIN}, {.fd = l->watch_fd, .events = 0}};
+        nfds_t n = (l->slave >= 0 && l->watch_fd >= 0) ? 2 : 1;
+        int r = poll(p, n, timeout_ms);
         if (r == 0) return 0;
         if (r < 0) return errno == EINTR ? 0 : -1;
+        if (n == 2 && (p[1].revents & (POLLHUP | POLLERR | POLLNVAL)) && !(p[0].revents & POLLIN)) {
+            l->closed = true; /* the parent is gone and never wrote: nobody will */
+            return -1;
+        }
+    } else if (parent_gone(l, 0)) {
+        l->closed = true;
+        return -1;
     }
     host_input_t *b = &l->input;
     size_t space = host_input_space(b);
@@ -84,7 +106,11 @@ size_t host_link_write(void *ctx, const uint8_t *buf, size_t len)
         if (!l->blocking_writes) break; /* real time: the core keeps the rest, or drops and counts samples */
         /* lockstep: simulated time stands still until the host takes the bytes (or closes its end) */
         struct pollfd p = {.fd = l->master, .events = POLLOUT};
-        int r = poll(&p, 1, -1);
+        int r = poll(&p, 1, l->slave >= 0 && l->watch_fd >= 0 ? 200 : -1);
+        if (r == 0 && parent_gone(l, 0)) {
+            l->closed = true;
+            break;
+        }
         if ((r < 0 && errno != EINTR) || (r > 0 && (p.revents & (POLLHUP | POLLERR)) && !(p.revents & POLLOUT))) {
             l->closed = true;
             break;

@@ -15,7 +15,8 @@ typedef struct {
     host_input_t input;          /* what the host sent, released to the core frame by frame (host_input.h) */
     bool blocking_writes;        /* wait for the host to take output (all but real-time pacing): never drop */
     uint32_t write_waits;        /* times a write waited for the host to read (the host was slower) */
-    bool closed;                 /* the host closed its end */
+    bool closed;                 /* the host closed its end (or the parent watched through watch_fd is gone) */
+    int watch_fd;                /* stdin when it is a pipe from the parent (-1 otherwise): see host_link_open */
 } host_link_t;
 
 /* openpty, raw mode on both ends, non-blocking master; writes block until changed with blocking_writes. */
