@@ -37,6 +37,11 @@ def status(directory: Path, show_all: bool) -> None:
     click.echo(f"campaign {h.get('campaign_id')}  material {h.get('material')}  fin {h.get('fin_id')}  "
                f"device {current_device(state)}{who}")
     click.echo("  ".join(f"{k}: {len(v)}" for k, v in groups.items()) + f"  total: {len(state.gaits)}")
+    if h.get("strategy"):  # an adaptive campaign: measured / budget, estimated model error, ETA (bench.planner)
+        from bench.planner import status_lines
+
+        for line in status_lines(state, directory):
+            click.echo(line)
     calibration = h.get("calibration", "nominal")
     if h.get("calibration_copy"):
         calibration += f" (copy: {h['calibration_copy']}, sha256 {str(h.get('calibration_sha256'))[:12]})"

@@ -66,6 +66,7 @@ class Stop:
 
     rule: str  #: one of STOP_RULES
     detail: str
+    estimate: dict[str, float] = field(default_factory=dict)  #: the estimated model error at the end
 
 
 class Planner(Protocol):
@@ -149,8 +150,16 @@ class PlannedSteps:
         ordered = sorted(measured.values(), key=lambda r: r["order"])
         self.planner.restore(ordered, decisions[-1]["state"] if decisions else {})
         if decisions and decisions[-1]["gait_id"] not in measured:
-            return self.by_id[decisions[-1]["gait_id"]]
+            step = self.by_id[decisions[-1]["gait_id"]]
+            if step.gait_id not in self.state.gaits:  # killed between the decision and its gait entry
+                self._add_entry(step)
+            return step
         return None
+
+    def _add_entry(self, step: GaitStep) -> None:
+        entry = jn.GaitEntry(step.index, step.gait_id)
+        self.state.gaits[entry.gait_id] = entry
+        self.journal.update(entry)
 
     def _measured(self, order: int, step: GaitStep, entry: jn.GaitEntry) -> dict[str, Any]:
         recording = self.out_dir / entry.file if entry.state == "done" else None
@@ -173,7 +182,7 @@ class PlannedSteps:
                 self.stopped = decision
                 measured = len(plan_records(self.state, "measured"))
                 record = {"type": "plan", "event": "stop", "rule": decision.rule, "detail": decision.detail,
-                          "measured": measured}
+                          "measured": measured, "estimate": decision.estimate}
                 self.journal.append(record)
                 self.state.plans.append(record)
                 return
@@ -182,9 +191,7 @@ class PlannedSteps:
             record = decision.record(order)
             self.journal.append(record)
             self.state.plans.append(record)
-            entry = jn.GaitEntry(decision.step.index, decision.step.gait_id)
-            self.state.gaits[entry.gait_id] = entry
-            self.journal.update(entry)
+            self._add_entry(decision.step)
             yield from self._run(decision.step, order)
 
     def _run(self, step: GaitStep, order: int) -> Iterator[GaitStep]:
@@ -197,3 +204,46 @@ class PlannedSteps:
 
 def _finite(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
+
+
+def status_lines(state: jn.JournalState, directory: Path) -> list[str]:
+    """`finbench status` of an adaptive campaign: measured / budget, the estimated model error, the ETA and the
+    stop rule when it ended."""
+    import datetime as dt
+
+    from bench.campaign import load, plan
+    from bench.estimate import duration, estimate
+
+    h = state.header
+    budget = int(h.get("budget_gaits", 0))
+    measured = plan_records(state, "measured")
+    ok = [m for m in measured if "values" in m]
+    lines = [f"{h.get('strategy')}: measured {len(ok)}/{budget} (budget) of {h.get('candidates')} candidate gaits"
+             + (f", {len(measured) - len(ok)} failed" if len(measured) > len(ok) else "")]
+    decisions = plan_records(state, "decision")
+    latest = [r for r in state.plans if r.get("event") in ("decision", "stop")]
+    est = latest[-1].get("estimate", {}) if latest else {}
+    if "loo_rmse_thrust_n" in est:
+        lines.append(f"estimated model error (GP leave-one-out RMSE on {est.get('measured')} gaits): thrust "
+                     f"{est['loo_rmse_thrust_n']:.4f} N, power {est['loo_rmse_power_w']:.4f} W; GP predictive sd "
+                     f"over the attainable candidates: {est['gp_sd_thrust_n']:.4f} N, {est['gp_sd_power_w']:.4f} W")
+    stops = plan_records(state, "stop")
+    if stops:
+        lines.append(f"stopped by {stops[-1]['rule']}: {stops[-1]['detail']}")
+        return lines
+    left = max(0, budget - len(measured))
+    try:
+        c = load(directory / "campaign.toml")
+        steps = candidates(plan(c))
+        per_gait = estimate(c, steps).device_s / max(len(steps), 1)
+    except (OSError, ValueError):
+        return lines
+    eta = f"ETA: {left} gaits left, about {duration(left * per_gait)} of tank time (bench.estimate, mean gait)"
+    times = [state.gaits[d["gait_id"]].time for d in decisions if d["gait_id"] in state.gaits
+             and state.gaits[d["gait_id"]].state == "done" and state.gaits[d["gait_id"]].time]
+    if len(times) >= 2:
+        first, last = (dt.datetime.strptime(t, "%Y-%m-%dT%H:%M:%SZ") for t in (times[0], times[-1]))
+        pace = (last - first).total_seconds() / (len(times) - 1)
+        eta += f"; {duration(left * pace)} at this run's measured pace"
+    lines.append(eta)
+    return lines

@@ -174,14 +174,14 @@ class Surrogate:
         """The next gait, or why to stop (bench.planner.Planner)."""
         gps = self.fit()
         est = self.error_estimate(gps)
-        stop = self.stop(est)
-        if stop is not None:
-            return stop
-        pos, phase, acquisition = self.choose(gps, self.available())
-        stop = self.hours_left(pos)
-        if stop is not None:
-            return stop
         est["measured"] = len(self.measured)
+        stop = self.stop(est)
+        if stop is None:
+            pos, phase, acquisition = self.choose(gps, self.available())
+            stop = self.hours_left(pos)
+        if stop is not None:
+            stop.estimate = est
+            return stop
         return Decision(self.cands[pos], phase, acquisition, self.predicted(gps, pos), est,
                         {"theta": {k: list(v) for k, v in self.theta.items()}})
 
@@ -230,3 +230,27 @@ class AdaptivePlanner(Surrogate):
         score = self.acquisition(gps, scored)
         best = int(np.argmax(score))
         return int(scored[best]), "acquire", float(score[best])
+
+
+def replay(c: Campaign, steps: list[GaitStep], plans: list[dict[str, Any]]) -> list[Decision | Stop]:
+    """Re-derive a journal's decisions: a fresh planner asked once per journaled decision and told the journaled
+    measurement after each (what an uninterrupted run chooses from the same measurements). The last entry is the
+    decision or stop that follows the last measurement."""
+    from bench.planner import candidates, load_planner
+
+    planner = load_planner(c, steps)
+    assert isinstance(planner, Surrogate)
+    by_id = {s.gait_id: s for s in candidates(steps)}
+    measured = {r["order"]: r for r in plans if r.get("event") == "measured"}
+    out: list[Decision | Stop] = []
+    for r in (r for r in plans if r.get("event") == "decision"):
+        out.append(planner.ask())
+        m = measured.get(r["order"])
+        if m is None:
+            return out
+        if "values" in m:
+            planner.tell_values(by_id[m["gait_id"]], m["values"])
+        else:
+            planner.failed.append(planner.pos[m["gait_id"]])
+    out.append(planner.ask())
+    return out
