@@ -41,6 +41,18 @@ def format_table(fig: dict[str, Any]) -> str:
         lines += ["", _row(["bad inputs tried", "commands", "one-line error + non-zero exit", "outputs untouched"]),
                   _row(["---"] * 4),
                   _row([str(bad["tried"]), str(bad["commands"]), str(bad["ok"]), str(bad["untouched"])])]
+    integrity = fig.get("integrity") or {}
+    if integrity.get("flips"):
+        lines += ["", _row(["single-bit flips in", "flips", "detected (one line)", "read back identical", "silent",
+                            "tracebacks"]), _row(["---"] * 6)]
+        for r in integrity["flips"]:
+            lines.append(_row([r["target"], str(r["flips"]), str(r["detected"]), str(r["identical"]), str(r["silent"]),
+                               str(r["tracebacks"])]))
+    for key, head in (("resume_while_run", ["resume while run is active: trials", "second refused", "campaign intact"]),
+                      ("two_runs", ["two simultaneous runs: pairs", "tracebacks", "one campaign, loser refused"]),
+                      ("kill_before_hello", ["run killed before HELLO", "fin-sim orphans (by PID)"])):
+        if integrity.get(key):
+            lines += ["", _row(head), _row(["---"] * len(head)), _row([str(v) for v in integrity[key].values()])]
     soak = fig.get("soak") or {}
     if soak:
         lines += ["", _row(["soak: simulated", "wall", "gaits", "process", "peak RSS (MiB)", "slope (MiB/sim h)",
