@@ -21,6 +21,8 @@ from bench.progress import TerminalUI
 def _common(fn: Any) -> Any:
     fn = click.option("--yes", "-y", is_flag=True, help="Answer the pre-run checklist (unattended runs, CI).")(fn)
     fn = click.option("--view", is_flag=True, help="Stream the run to Rerun (viewer, or .rrd without a display).")(fn)
+    fn = click.option("--junit", "junit", type=click.Path(dir_okay=False, path_type=Path),
+                      help="Also write the campaign's result as JUnit XML for CI (one testcase per gait).")(fn)
     return fn
 
 
@@ -31,7 +33,7 @@ def _live_view(out: Path, samples: int) -> Any:
     return LiveView.for_run(out, expected_samples=samples)
 
 
-def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
+def _execute(action: Any, view: bool, out: Path, junit: Path | None = None, **kwargs: Any) -> None:
     from bench.transport import TransportError, open_link
 
     ui = TerminalUI()
@@ -49,12 +51,26 @@ def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
             close = getattr(o, "close", None)
             if close is not None:
                 close()
+    if junit is not None:
+        _write_junit(junit, out)
     if outcome.exit_code == 0:
         click.echo(outcome.message)
     else:
         click.echo(styled(outcome.message, logging.ERROR if outcome.result == "halted" else logging.WARNING,
                           sys.stderr), err=True)
     sys.exit(outcome.exit_code)
+
+
+def _write_junit(path: Path, out: Path) -> None:
+    """The campaign's JUnit XML (bench.junit); a file that cannot be written is one line, the run's result stands."""
+    from bench import junit
+
+    try:
+        junit.write(path, [out], junit.analysis_qa_flags())
+    except junit.JUnitError as exc:
+        click.echo(styled(f"Error: {exc}", logging.ERROR, sys.stderr), err=True)
+        sys.exit(1)
+    click.echo(f"JUnit XML: {path}", err=True)
 
 
 @click.command()
@@ -65,9 +81,10 @@ def _execute(action: Any, view: bool, out: Path, **kwargs: Any) -> None:
 @click.option("--accept-calibration", is_flag=True,
               help="Use a calibration fitted on another board anyway (recorded in the journal and recordings).")
 @_common
-def run(campaign_file: Path, device: str | None, out: Path, accept_calibration: bool, yes: bool, view: bool) -> None:
+def run(campaign_file: Path, device: str | None, out: Path, accept_calibration: bool, yes: bool, view: bool,
+        junit: Path | None) -> None:
     """Run CAMPAIGN_FILE against a device, recording every gait to OUT (its log: OUT/finbench.log)."""
-    _execute(campaign_dir.start, view, out, campaign_path=campaign_file, out_dir=out, device=device, yes=yes,
+    _execute(campaign_dir.start, view, out, junit, campaign_path=campaign_file, out_dir=out, device=device, yes=yes,
              accept_calibration=accept_calibration)
 
 
@@ -80,7 +97,7 @@ def run(campaign_file: Path, device: str | None, out: Path, accept_calibration: 
 @click.option("--clear-fault", is_flag=True, help="Send CLEAR_FAULT after connecting (the cause is fixed).")
 @_common
 def resume(out: Path, campaign_file: Path | None, device: str | None, clear_fault: bool, yes: bool,
-           view: bool) -> None:
+           view: bool, junit: Path | None) -> None:
     """Continue the campaign in OUT with exactly the gaits not done."""
-    _execute(campaign_dir.resume, view, out, out_dir=out, campaign_path=campaign_file, device=device, yes=yes,
+    _execute(campaign_dir.resume, view, out, junit, out_dir=out, campaign_path=campaign_file, device=device, yes=yes,
              clear_fault=clear_fault)

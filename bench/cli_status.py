@@ -14,14 +14,20 @@ LIST_LIMIT = 20  #: gaits listed without --all (a fresh 864-gait campaign would 
 @click.command()
 @click.argument("directory", type=click.Path(exists=True, path_type=Path))
 @click.option("--all", "show_all", is_flag=True, help="List every gait, not only the first not done.")
-def status(directory: Path, show_all: bool) -> None:
+@click.option("--junit", "junit", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write JUnit XML for CI: one testsuite per campaign (DIRECTORY, or every campaign below it).")
+def status(directory: Path, show_all: bool, junit: Path | None) -> None:
     """Summarise the campaign in DIRECTORY: counts per state, the device it runs on, why it last stopped, then the
     first gaits that are not done (--all: every gait).
 
     Given one .mcap recording instead (a gait, or a closed loop's device.mcap): what it was made with and holds.
     """
     if directory.is_file():
+        if junit is not None:
+            raise click.ClickException(f"--junit needs a campaign directory, not the file {directory}")
         _recording(directory)
+        return
+    if junit is not None and _write_junit(directory, junit):
         return
     try:
         state = jn.read(directory)
@@ -83,6 +89,24 @@ def status(directory: Path, show_all: bool) -> None:
     if problems:
         raise click.ClickException(f"{len(problems)} done recording(s) differ from the journal (listed above); "
                                    "restore them from a backup, or `finbench verify` to check again")
+
+
+def _write_junit(directory: Path, path: Path) -> bool:
+    """JUnit XML of DIRECTORY's campaign(s) (bench.junit); True when DIRECTORY is a folder of campaigns (then there
+    is no one campaign to summarise)."""
+    from bench import junit
+
+    campaigns = junit.find_campaigns(directory)
+    if not campaigns:
+        raise click.ClickException(f"{directory}: no campaign (journal.jsonl) in it or below it; give a campaign "
+                                   "directory made by `finbench run`")
+    try:
+        xml = junit.write(path, campaigns, junit.analysis_qa_flags())
+    except junit.JUnitError as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(f"JUnit XML: {path} ({len(campaigns)} campaign(s), {xml.tests} gaits, {xml.failures} failed, "
+               f"{xml.skipped} skipped)", err=True)
+    return campaigns != [directory]
 
 
 def _recording(path: Path) -> None:

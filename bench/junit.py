@@ -1,0 +1,125 @@
+"""JUnit XML of campaign results for CI (junitparser): one testsuite per campaign, one testcase per gait.
+
+A done gait passes; a failed one carries a <failure> with the journal's reason; a gait the attainable-region policy
+skipped, or one not run yet (a halted or stopped campaign), is <skipped> with why. The JUnit schema CI servers read
+(Jenkins' junit-10.xsd, tests/bench/data/junit-10.xsd) has no properties on a testcase, so each done gait's QA flags
+(the extraction's, analysis.quality) are the suite property `qa_flags.GAIT_ID` and a line of the testcase's
+system-out. docs/viewing.md, "CI".
+"""
+
+from __future__ import annotations
+
+import importlib
+import socket
+import tomllib
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from junitparser import Failure, JUnitXml, Skipped, TestCase, TestSuite
+
+from bench import journal as jn
+
+#: a recording's path -> its QA flag names (raises ValueError / OSError when the file cannot be extracted)
+QaFlags = Callable[[Path], list[str]]
+
+
+class JUnitError(RuntimeError):
+    """The JUnit file cannot be written; the message names it and the fix."""
+
+
+def analysis_qa_flags() -> QaFlags | None:
+    """The extraction's QA flags of one recording, or None without the analysis package. Loaded by name, as
+    bench/cli.py loads the analysis commands: bench does not import the layer above it."""
+    try:
+        extract = importlib.import_module("analysis.extract")
+    except ImportError:
+        return None
+    from domain.recording.reader import read_recording
+
+    def flags(path: Path) -> list[str]:
+        return [f for f in extract.extract_gait(read_recording(path)).gait["flags"].split(",") if f]
+
+    return flags
+
+
+def _sample_rate(directory: Path) -> float:
+    try:
+        doc = tomllib.loads((directory / "campaign.toml").read_text(encoding="utf-8"))
+        return float(doc.get("sampling", {}).get("sample_rate_hz", 1000))
+    except (OSError, ValueError, AttributeError):
+        return 1000.0
+
+
+def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> TestSuite:
+    """The testsuite of one campaign directory (its journal; QA flags of each done recording when given)."""
+    directory = Path(directory)
+    state = jn.read(directory)
+    h = state.header
+    rate = _sample_rate(directory)
+    suite = TestSuite(str(h.get("campaign_id", directory.name)))
+    suite.hostname = socket.gethostname()
+    if h.get("created"):
+        suite.timestamp = str(h["created"])[:19]
+    for key in ("material", "fin_id", "device", "device_id", "firmware_build_id", "calibration"):
+        if h.get(key):
+            suite.add_property(key, str(h[key]))
+    suite.add_property("directory", str(directory))
+    suite.add_property("complete", str(state.complete).lower())
+    if state.sessions:
+        last = state.sessions[-1]
+        suite.add_property("last_session_event", f"{last.get('event', '')} {last.get('reason', '')}".strip())
+    classname = f"{h.get('campaign_id', directory.name)}.{h.get('material', '')}".rstrip(".")
+    for e in sorted(state.gaits.values(), key=lambda e: e.index):
+        case = TestCase(e.gait_id, classname, round(e.samples / rate, 3) if e.samples else 0.0)
+        out = [f"state {e.state}, attempts {e.attempts}, samples {e.samples}, lost {e.samples_lost}"]
+        if e.state == "done":
+            out.append(f"file {e.file} sha256 {e.sha256}")
+            if qa_flags is not None and e.file:
+                try:
+                    flags = qa_flags(directory / e.file)
+                except (ValueError, OSError) as exc:
+                    flags = [f"not_extracted ({exc})"]
+                if flags:
+                    suite.add_property(f"qa_flags.{e.gait_id}", ",".join(flags))
+                out.append("qa_flags: " + (",".join(flags) or "none"))
+        elif e.state == "failed":
+            case.result = [Failure(e.reason or "failed", "gait_failed")]
+        elif e.state == "skipped":
+            case.result = [Skipped(e.reason or "skipped by the attainable-region policy", "skipped")]
+        else:
+            case.result = [Skipped(f"not run: {e.reason or e.state}", "not_run")]
+        case.system_out = "\n".join(out)
+        suite.add_testcase(case)
+    suite.update_statistics()
+    return suite
+
+
+def find_campaigns(root: str | Path) -> list[Path]:
+    """ROOT if it is a campaign directory, else every campaign directory below it (sorted)."""
+    root = Path(root)
+    if (root / jn.JOURNAL_NAME).exists():
+        return [root]
+    return sorted(p.parent for p in root.rglob(jn.JOURNAL_NAME))
+
+
+def write(path: str | Path, directories: Iterable[str | Path], qa_flags: QaFlags | None = None) -> JUnitXml:
+    """Write the <testsuites> of the campaign directories to PATH (atomically); JUnitError names the problem."""
+    path = Path(path)
+    xml = JUnitXml("finbench")
+    for d in directories:
+        try:
+            xml.add_testsuite(campaign_suite(d, qa_flags))
+        except jn.JournalError as exc:
+            raise JUnitError(f"{exc}; no JUnit file written") from None
+    xml.update_statistics()
+    # junitparser counts skipped cases on <testsuites> too; the schema CI servers read allows that on <testsuite> only
+    xml._elem.attrib.pop("skipped", None)
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        xml.write(str(tmp), pretty=True)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise JUnitError(f"cannot write the JUnit file {path}: {exc.strerror or exc}; give a writable path to "
+                         "--junit") from None
+    return xml

@@ -1,0 +1,129 @@
+"""JUnit XML for CI (issue 19): `finbench run/resume/status --junit` validated against the schema CI servers read,
+counting every gait of a sim:// campaign with an injected fault, and of a replay-driven run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import xmlschema
+from junitparser import Failure, JUnitXml, Skipped
+
+from bench import journal as jn
+
+ROOT = Path(__file__).resolve().parents[2]
+XSD = Path(__file__).with_name("data") / "junit-10.xsd"
+SAMPLES = ROOT / "recordings" / "rigid" / "backward"
+
+#: dropped bytes (seeded) fail some gaits on sample loss; the skip policy skips the unattainable ones
+CAMPAIGN = """\
+[campaign]
+id = "junit-test"
+material = "rigid"
+fin_id = "fin-test"
+operator = "ci"
+device = "sim://rigid?seed=4&speed=max&drop=1.5e-5&fault_seed=3"
+
+[sampling]
+sample_rate_hz = 200
+block_samples = 20
+calibrated_hz = 0
+
+[tare]
+samples = 100
+
+[gait]
+cycles = 3
+settle_s = 0.2
+rest_s = 0.3
+retries = 0
+max_consecutive_failed_gaits = 0
+
+[attainable]
+policy = "skip"
+
+[grid]
+stroke_amplitude_deg = [15, 30, 55]
+pitch_amplitude_deg = [15]
+frequency_hz = [1.5, 2.0]
+stroke_pitch_offset_deg = [0]
+"""
+
+
+def finbench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "bench", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=600)
+
+
+def _check(xml_path: Path, out: Path) -> JUnitXml:
+    """Valid against the schema, and one testcase per journal gait with the journal's outcome."""
+    xmlschema.XMLSchema(XSD).validate(xml_path)
+    xml = JUnitXml.fromfile(str(xml_path))
+    suites = list(xml)
+    state = jn.read(out)
+    suite = next(s for s in suites if s.name == state.header["campaign_id"])
+    cases = {c.name: c for c in suite}
+    assert set(cases) == set(state.gaits)
+    for gait_id, entry in state.gaits.items():
+        result = cases[gait_id].result
+        if entry.state == "done":
+            assert result == [] and cases[gait_id].is_passed, gait_id
+        elif entry.state == "failed":
+            assert isinstance(result[0], Failure) and result[0].message == entry.reason, gait_id
+        else:
+            assert isinstance(result[0], Skipped), gait_id
+    groups = state.by_state()
+    assert suite.tests == len(state.gaits)
+    assert suite.failures == len(groups["failed"]) and suite.errors == 0
+    assert suite.skipped == len(groups["skipped"]) + len(groups["pending"]) + len(groups["running"])
+    return xml
+
+
+def test_a_campaign_with_an_injected_fault_is_counted_gait_by_gait(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CAMPAIGN)
+    r = finbench("run", str(cfg), "--out", "d", "--yes", "--junit", "run.xml", cwd=tmp_path)
+    assert r.returncode != 0  # a failed gait: the run says so in its exit code
+    xml = _check(tmp_path / "run.xml", tmp_path / "d")
+    groups = jn.read(tmp_path / "d").by_state()
+    assert groups["failed"] and groups["skipped"] and groups["done"]  # the fault really failed a gait
+    suite = next(iter(xml))
+    props = {p.name: p.value for p in suite.properties()}
+    assert props["complete"] == "false" and props["material"] == "rigid"
+    # status writes the same file from the journal alone; a QA flag of a done gait is a suite property
+    r = finbench("status", "d", "--junit", "status.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    again = _check(tmp_path / "status.xml", tmp_path / "d")
+    assert [c.name for c in next(iter(again))] == [c.name for c in suite]
+    flagged = [k for k in props if k.startswith("qa_flags.")]
+    assert all(k[len("qa_flags."):] in {e.gait_id for e in groups["done"]} for k in flagged)
+    assert all("qa_flags:" in (c.system_out or "") for c in suite if c.is_passed)
+
+
+def test_resume_rewrites_it_and_a_bad_path_is_one_line(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CAMPAIGN)
+    finbench("run", str(cfg), "--out", "d", "--yes", cwd=tmp_path)
+    r = finbench("resume", "d", "--yes", "--device", "sim://rigid?seed=4&speed=max", "--junit", "resume.xml",
+                 cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    xml = _check(tmp_path / "resume.xml", tmp_path / "d")
+    assert next(iter(xml)).failures == 0
+    r = finbench("status", "d", "--junit", str(tmp_path / "missing" / "x.xml"), cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("Error: cannot write the JUnit file")
+
+
+def test_a_replay_driven_ci_run(tmp_path: Path) -> None:
+    r = finbench("run", str(SAMPLES / "campaign.toml"), "--out", "d", "--device", f"replay://{SAMPLES}?speed=max",
+                 "--yes", "--junit", "replay.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    xml = _check(tmp_path / "replay.xml", tmp_path / "d")
+    assert next(iter(xml)).tests == 4 and next(iter(xml)).failures == 0
+    # every campaign below a folder: one testsuite each
+    r = finbench("status", str(SAMPLES.parent), "--junit", "all.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    xmlschema.XMLSchema(XSD).validate(tmp_path / "all.xml")
+    assert sorted(s.name for s in JUnitXml.fromfile(str(tmp_path / "all.xml"))) == [
+        "sample-rigid-backward", "sample-rigid-grid"]
