@@ -27,6 +27,7 @@ from analysis.quality import FLAG_NAMES
 from bench.integrity import check_recording
 from domain.checksum import IntegrityError, sha256_of, verify_file
 from domain.gait import GAIT_COLUMNS
+from domain.recording.merge import is_merged, read_merged
 from domain.recording.reader import RecordingError, read_recording
 
 FORMAT_VERSION = 1
@@ -82,14 +83,20 @@ def _refuse_repeated(directories: list[str | Path]) -> None:
         seen[resolved] = str(d)
 
 
-def _one(args: tuple[str, Settings, bool]) -> tuple[str, GaitRows | None, str, int]:
+def _one(args: tuple[str, Settings, bool]) -> tuple[str, list[GaitRows] | None, str, int]:
     path, settings, recover = args
     try:
-        check_recording(path)  # a done gait of a campaign directory: its sha256 in the journal
-        rec = read_recording(path, recover=recover)
-        rows = extract_gait(rec, settings)
-        rows.path = path
-        return path, rows, "", len(rec.index)
+        if is_merged(path):  # `finbench merge`'s one file per campaign: every gait in it
+            recs = read_merged(path)
+        else:
+            check_recording(path)  # a done gait of a campaign directory: its sha256 in the journal
+            recs = [read_recording(path, recover=recover)]
+        out = []
+        for rec in recs:
+            rows = extract_gait(rec, settings)
+            rows.path = path
+            out.append(rows)
+        return path, out, "", sum(len(rec.index) for rec in recs)
     except (RecordingError, ValueError, KeyError) as exc:
         return path, None, str(exc).splitlines()[0], 0
 
@@ -114,13 +121,14 @@ def extract_all(
         pool = ProcessPoolExecutor(workers)
         results = pool.map(_one, jobs, chunksize=max(1, len(jobs) // (workers * 8)))
     try:
-        for path, gait_rows, error, n_samples in results:
-            if gait_rows is None:
+        for path, file_rows, error, n_samples in results:
+            if file_rows is None:
                 report.skipped.append((path, error))
-            else:
+                continue
+            report.samples += n_samples
+            for gait_rows in file_rows:
                 rows.append(gait_rows)
                 report.gaits += 1
-                report.samples += n_samples
                 report.flags.update(f for f in gait_rows.gait["flags"].split(",") if f)
             if progress:
                 progress(1)
@@ -245,7 +253,11 @@ def write_dataset(out: Path, rows: list[GaitRows], sources: list[Path], settings
     hist = pd.concat([pd.DataFrame(r.histories) for r in rows], ignore_index=True)
     gaits, gait_runs, cycles, hist, pooled = pool_runs(gait_runs, cycles, hist)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.partial")  # unique per process: two extracts never share it
-    tmp.mkdir(parents=True, exist_ok=True)
+    try:
+        tmp.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DatasetError(f"{out}: cannot write the dataset there ({exc.strerror}); choose a writable -o "
+                           "directory") from None
     for name, df in (("gaits", gaits), ("cycles", cycles), ("histories", hist), ("gait_runs", gait_runs)):
         df.to_parquet(tmp / f"{name}.parquet", index=False)
     meta = {

@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "resume": ("bench.cli_run:resume", "Continue an interrupted campaign with exactly the gaits not done."),
     "status": ("bench.cli_status:status", "Summarise a campaign directory's journal."),
     "view": ("bench.cli_view:view", "Show a recording in Rerun (or save an .rrd)."),
+    "merge": ("bench.cli_merge:merge", "Merge a campaign's gait recordings into one MCAP file."),
     "ports": ("bench.cli_ports:ports", "List serial ports, hinting at the likely fin controller."),
     "extract": ("analysis.cli_extract:extract", "Extract gait recordings into a Parquet dataset."),
     "dataset": ("analysis.cli_extract:dataset", "Inspect a dataset (dataset show)."),
@@ -80,6 +81,13 @@ class LazyGroup(click.Group):
             if not standalone:
                 raise
             click.echo("Aborted!", err=True)
+            sys.exit(1)
+        except OSError as exc:  # a path the user gave that cannot be made, read or written: one line, no traceback
+            if not standalone or isinstance(exc, BrokenPipeError) or exc.filename is None:
+                raise
+            line = f"{exc.filename}: {exc.strerror or exc}; check the path and its permissions"
+            logs.get().error(line, extra=logs.SHOWN)
+            click.echo(logs.styled(f"Error: {line}", logging.ERROR, sys.stderr), err=True)
             sys.exit(1)
         if not standalone:
             return rv
