@@ -172,6 +172,9 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
         click.echo(f"ranking by thrust error ({split}): {' < '.join(ranking(table, split))}")
     (out_dir / "evaluation.md").write_text(to_markdown(table))
     table.to_csv(out_dir / "evaluation.csv", index=False)
+    from analysis.report import eval_inputs
+
+    eval_inputs.write(out_dir, eval_inputs.fingerprint(models_dir, dataset, family or None))  # the report checks it
     click.echo(f"wrote {out_dir / 'evaluation.md'} and {out_dir / 'evaluation.csv'}")
 
 

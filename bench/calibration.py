@@ -118,7 +118,12 @@ def load(path: str | Path) -> Calibration:
     except FileNotFoundError:
         raise CalibrationError(f"{path}: no such calibration file; run `finbench calibrate` or fix "
                                "calibration.file in the campaign") from None
-    except (ValueError, KeyError, TypeError) as exc:
+    except IsADirectoryError:
+        raise CalibrationError(f"{path}: a directory, not a calibration file; point calibration.file at the "
+                               "JSON file `finbench calibrate` wrote") from None
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read the calibration file ({exc.strerror})") from None
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise CalibrationError(f"{path}: not a finbench calibration file ({exc}); run `finbench calibrate` "
                                "again") from None
     missing = sorted(set(FIELDS) - set(channels))

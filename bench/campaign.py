@@ -184,6 +184,8 @@ def load(path: str | Path, device_override: str | None = None) -> Campaign:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise CampaignError(f"{path}: cannot read the campaign file ({exc.strerror}); check the path") from exc
+    except UnicodeDecodeError as exc:
+        raise CampaignError(f"{path}: not UTF-8 text (byte {exc.start}); save the campaign file as UTF-8") from None
     return parse(text, str(path), device_override)
 
 
@@ -215,6 +217,12 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
     _check_grid_ranges(grid, source)
     directions = tuple(r.string_list(gr, "grid.directions", list(D["directions"]), DIRECTIONS))
     checklist = tuple(r.string_list(ck, "checklist.items", list(DEFAULT_CHECKLIST), None))
+    for item in checklist:  # placeholders: {fin_id}, {material}, {operator}; anything else is refused here
+        try:
+            item.format(fin_id="", material="", operator="")
+        except (KeyError, IndexError, ValueError) as exc:
+            raise CampaignError(f"{source}: checklist item {item!r} has a bad placeholder ({exc}); use {{fin_id}}, "
+                                "{material} or {operator} (double a literal brace: {{ }})") from None
     return Campaign(
         campaign_id=r.string(c, "campaign.id", f"{material}-{fin_id}"),
         material=material,

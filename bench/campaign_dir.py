@@ -113,10 +113,15 @@ def checklist(c: cp.Campaign, yes: bool, confirm: Callable[[str], bool], interac
         return
     if not interactive:
         raise SetupError("the pre-run checklist needs a terminal to ask on (stdin is not one); check the items "
-                         f"({'; '.join(item.format(fin_id=c.fin_id) for item in c.checklist)}), then add --yes")
+                         f"({'; '.join(_item(c, item) for item in c.checklist)}), then add --yes")
     for item in c.checklist:
-        if not confirm(item.format(fin_id=c.fin_id, material=c.material, operator=c.operator)):
-            raise SetupError(f"checklist item not confirmed: {item.format(fin_id=c.fin_id)!r}; fix it and run again")
+        if not confirm(_item(c, item)):
+            raise SetupError(f"checklist item not confirmed: {_item(c, item)!r}; fix it and run again")
+
+
+def _item(c: cp.Campaign, item: str) -> str:
+    """A checklist item with its placeholders filled (the campaign file's check refused any others)."""
+    return item.format(fin_id=c.fin_id, material=c.material, operator=c.operator)
 
 
 def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui: UI,

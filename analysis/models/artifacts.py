@@ -101,7 +101,7 @@ def resolve_name(models_dir: Path | str, material: str, name: str) -> str:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.partial")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")  # unique per process
     with tmp.open("wb") as fh:
         fh.write(data)
         fh.flush()
@@ -151,7 +151,7 @@ def save_model(model: ForwardNet | Ensemble, data: MaterialData, report: dict[st
     if not overwrite and (weights.exists() or card_path.exists()):
         raise FileExistsError(f"{card_path}: a model is already there; pass --force to replace it")
     weights.parent.mkdir(parents=True, exist_ok=True)
-    tmp = weights.with_name(f".{weights.name}.partial")
+    tmp = weights.with_name(f".{weights.name}.{os.getpid()}.partial")  # unique per process
     torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, tmp)
     digest = sha256_of(tmp)
     os.replace(tmp, weights)

@@ -255,7 +255,7 @@ def build_report(inp: ReportInputs, out_dir: Path | str,
     out_dir = Path(out_dir)
     if out_dir.exists() and any(out_dir.iterdir()):
         raise FileExistsError(f"{out_dir}: exists and is not empty; choose a new -o directory or remove it")
-    tmp = out_dir.with_name(f".{out_dir.name}.partial")
+    tmp = out_dir.with_name(f".{out_dir.name}.{os.getpid()}.partial")  # unique per process
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "figures").mkdir(parents=True)
     try:

@@ -88,11 +88,14 @@ def repeatability_view(table: pd.DataFrame) -> pd.DataFrame:
 def evaluation_table(models: Path, dataset: Path) -> pd.DataFrame:
     """The forward-model table: MODELS/evaluation.csv when `finbench evaluate` wrote it for this dataset, else computed.
 
-    A CSV left by an evaluation of another dataset would mislead, so it is used only when its rows carry no
-    "dataset differs" note.
+    A CSV left by an evaluation of other inputs would mislead, so it is used only when evaluation.inputs.json beside
+    it still matches the dataset's checksum and every card's and weights' sha256 (analysis.report.eval_inputs), and
+    its rows carry no "dataset differs" note; otherwise the models are evaluated afresh.
     """
+    from analysis.report.eval_inputs import stale_reason
+
     csv = Path(models) / "evaluation.csv"
-    if csv.exists():
+    if csv.exists() and stale_reason(models, dataset) is None:
         table = pd.read_csv(csv, keep_default_na=False, na_values=[""])
         if not table.get("note", pd.Series(dtype=str)).astype(str).str.contains("dataset differs").any():
             return table
