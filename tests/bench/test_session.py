@@ -14,6 +14,7 @@ from analysis.closed_loop.device_plant import DevicePlant
 from bench import calibration as cal
 from bench import campaign as cp
 from bench import campaign_dir
+from bench import journal as jn
 from bench.device import Received
 from bench.progress import TerminalUI
 from bench.runner import Context, Runner
@@ -199,6 +200,8 @@ def test_resume_clear_fault_clears_a_device_latched_at_connect(tmp_path: Path) -
         refused = campaign_dir.start(tmp_path / "c.toml", tmp_path / "d", None, **common)
         assert refused.exit_code == 2 and "campaign stopped: device sim-rigid is in ESTOP (ESTOP); clear the " \
             "cause, then `finbench resume DIR --clear-fault`" in refused.message
+        faults = [s for s in jn.read(tmp_path / "d").sessions if s.get("event") == "fault"]
+        assert len(faults) == 1 and faults[0]["at"] == "connect" and "ESTOP" in faults[0]["reason"]  # issue 20
         resumed = campaign_dir.resume(tmp_path / "d", None, None, clear_fault=True, **common)
         assert resumed.exit_code == 0 and "campaign complete: 1 done" in resumed.message
         assert "was in ESTOP: cleared (--clear-fault)" in ui.stream.getvalue()
