@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.report import figures, tables
+from analysis.report.adaptive import section as plan_section
 from analysis.report.conclusions import Conclusion, conclusions
 from analysis.report.grid import FREQUENCY_ROWS_HZ, OFFSET_FIGURE_FREQUENCY_HZ, OFFSET_ROWS_DEG
 from analysis.report.inputs import ReportInputs
@@ -186,6 +187,9 @@ def _sections(inp: ReportInputs, fig_dir: Path, tick: Callable[[str], None]) -> 
                 [("", tables.flag_counts(inp.gaits))], []),
         _repeatability(inp),
     ]
+    adaptive = plan_section(inp.meta, fig_dir)  # the measured gaits and their order (issue 17)
+    if adaptive is not None:
+        out.append(Section(*adaptive))
     if inp.evaluation is not None:
         model_tables = [("Model table", tables.evaluation_view(inp.evaluation))]
         coverage = tables.coverage_view(inp.evaluation)

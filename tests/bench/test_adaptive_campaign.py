@@ -105,6 +105,15 @@ def test_adaptive_campaign_chooses_journals_and_stops_on_its_budget(tmp_path: Pa
     assert s.returncode == 0, s.stderr
     assert "adaptive: measured 10/10" in s.stdout and "stopped by budget_gaits" in s.stdout
     assert "estimated model error" in s.stdout
+    # the report marks the measured gaits and their order (analysis/report/adaptive.py, from the run's journal)
+    for args in (("extract", "d", "-o", "ds"), ("report", "ds", "-o", "rep")):
+        r = finbench(*args, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Adaptive campaign: gaits measured and their order" in md
+    assert "10 of 72 candidate gaits measured (budget 10); stopped by budget_gaits" in md
+    assert f"| 1 | {decisions[0]['gait_id']} | seed |" in md
+    assert (tmp_path / "rep" / "figures" / "adaptive_order_0.png").stat().st_size > 10_000
 
 
 def test_target_error_ends_the_campaign_and_the_journal_says_so(tmp_path: Path) -> None:
