@@ -28,17 +28,37 @@ def write_frames(frames: Iterable[CapturedFrame], out: Path) -> int:
 
 
 @click.command("can-export")
-@click.argument("recording", type=click.Path(dir_okay=False, exists=True, path_type=Path))
-@click.option("-o", "--out", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.argument("recording", required=False, type=click.Path(dir_okay=False, exists=True, path_type=Path))
+@click.option("-o", "--out", type=click.Path(dir_okay=False, path_type=Path),
               help="X.blf or X.asc (python-can's writers)")
-def can_export(recording: Path, out: Path) -> None:
-    """Export the raw CAN frames recorded in RECORDING (an MCAP file) to BLF or ASC."""
+@click.option("--dbc", "dbc", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also (or only) write a DBC of the CAN ids and segment layout (node and FD from RECORDING).")
+@click.option("--node", type=click.IntRange(1, 63), help="Fin node of the DBC (default: RECORDING's, else 1).")
+@click.option("--fd/--classic", "fd", default=None, help="CAN FD (64-byte) or classic (8) segments in the DBC.")
+@click.option("--block-samples", type=click.IntRange(1, 40), help="SAMPLES block size the DBC describes "
+              "(default: RECORDING's, else 20).")
+def can_export(recording: Path | None, out: Path | None, dbc: Path | None, node: int | None, fd: bool | None,
+               block_samples: int | None) -> None:
+    """Export the raw CAN frames recorded in RECORDING (an MCAP file) to BLF or ASC, and/or write a DBC (--dbc)."""
+    if out is None and dbc is None:
+        raise click.ClickException("nothing to write: give -o X.blf|X.asc (with RECORDING) and/or --dbc X.dbc")
+    if out is not None and recording is None:
+        raise click.ClickException("-o exports a recording's frames: give the RECORDING too")
+    for target in (out, dbc):
+        if target is not None and target.exists():
+            raise click.ClickException(f"{target} exists: choose another name (nothing overwritten)")
+    if out is not None:
+        assert recording is not None
+        _export(recording, out)
+    if dbc is not None:
+        _write_dbc(dbc, recording, node, fd, block_samples)
+
+
+def _export(recording: Path, out: Path) -> None:
     frames = read_can_frames(recording)
     if not frames:
         click.echo(f"{recording}: no CAN frames recorded (was it made over can://?)", err=True)
         sys.exit(2)
-    if out.exists():
-        raise click.ClickException(f"{out} exists: choose another name (nothing overwritten)")
     if out.suffix.lower() not in SUFFIXES:
         raise click.ClickException(f"{out}: unsupported suffix (use {' or '.join(SUFFIXES)})")
     try:
@@ -47,3 +67,38 @@ def can_export(recording: Path, out: Path) -> None:
     except OSError as exc:
         raise click.ClickException(f"cannot write {out}: {exc.strerror or exc}; choose a writable -o path") from None
     click.echo(f"wrote {n} frames to {out}")
+
+
+def _write_dbc(path: Path, recording: Path | None, node: int | None, fd: bool | None,
+               block_samples: int | None) -> None:
+    """The DBC (bench.can_dbc), its node, FD and block size from the recording's device URL and INFO when given."""
+    from bench import can_dbc
+
+    if recording is not None:
+        from bench.transport import TransportError
+        from bench.transport.can import parse_can_url
+        from domain.recording.reader import RecordingError, read_recording
+
+        try:
+            meta = read_recording(recording, topics=()).metadata
+        except RecordingError as exc:
+            raise click.ClickException(str(exc)) from None
+        url = meta.get("device_url", "")
+        if url.startswith("can://"):
+            try:
+                _, _, rec_node, rec_fd, _ = parse_can_url(url)
+            except TransportError:
+                rec_node, rec_fd = 1, False
+            node = rec_node if node is None else node
+            fd = rec_fd if fd is None else fd
+        if block_samples is None:
+            import json
+
+            block_samples = int(json.loads(meta.get("campaign", "{}")).get("block_samples", 20) or 20)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(can_dbc.generate(node or 1, block_samples or 20, bool(fd)), encoding="utf-8")
+    except OSError as exc:
+        raise click.ClickException(f"cannot write {path}: {exc.strerror or exc}; give a writable --dbc path") from None
+    click.echo(f"wrote the DBC for node {node or 1} ({'CAN FD' if fd else 'classic CAN'}, SAMPLES of "
+               f"{block_samples or 20}) to {path}")
