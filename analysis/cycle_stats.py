@@ -30,16 +30,19 @@ class Signals:
     cycle: np.ndarray
     fs: float
 
-    @property
+    @cached_property
     def power_w(self) -> np.ndarray:
-        """Instantaneous electrical power, P = V I_stroke + V I_pitch (paper Eq. 2)."""
+        """Instantaneous electrical power, P = V I_stroke + V I_pitch (paper Eq. 2), computed once per gait."""
         return power_w(self.supply_v, self.stroke_current_a, self.pitch_current_a)
 
     @cached_property
     def smoothed(self) -> dict[str, np.ndarray]:
-        """Zero-phase low-passed angle, thrust and power histories, computed once per gait."""
+        """Zero-phase low-passed angle, thrust and power histories, computed once per gait (one filter call over
+        the four rows: the same values as four calls, in about half the time)."""
         names = ("stroke_deg", "pitch_deg", "thrust_n", "power_w")
-        return {n: lowpass(getattr(self, n), self.fs, HISTORY_CUTOFF_HZ) for n in names}
+        rows = lowpass(np.stack([np.asarray(getattr(self, n), dtype=float) for n in names]), self.fs,
+                       HISTORY_CUTOFF_HZ)
+        return dict(zip(names, rows, strict=True))
 
 
 def power_w(supply_v: np.ndarray, stroke_current_a: np.ndarray, pitch_current_a: np.ndarray) -> np.ndarray:
@@ -82,6 +85,48 @@ def cycle_values(sig: Signals, start: float, end: float, frequency_hz: float) ->
     out["pitch_amplitude_deg"] = amplitude(pitch)
     out["pitch_lead_deg"] = phase_offset_deg(sig.t[s], stroke, pitch, frequency_hz)
     return out
+
+
+def cycle_values_many(sig: Signals, starts: np.ndarray, ends: np.ndarray, frequency_hz: float
+                      ) -> list[dict[str, float]]:
+    """cycle_values of every cycle (start_i, end_i) at once: the cycles that span the same number of samples are
+    reduced as one matrix, row by row along the contiguous axis, so every value is the one cycle_values gives (the
+    same sums in the same order), with a few numpy calls per distinct length instead of ~20 per cycle."""
+    n = len(sig.t)
+    i0 = np.searchsorted(sig.t, np.asarray(starts, float), "left")
+    i1 = np.searchsorted(sig.t, np.asarray(ends, float), "left")
+    length = np.minimum(np.maximum(i1, i0 + 1), n) - i0
+    out: list[dict[str, float]] = [{} for _ in range(len(i0))]
+    stroke_all, pitch_all = sig.smoothed["stroke_deg"], sig.smoothed["pitch_deg"]
+    for span in np.unique(length).tolist():
+        rows = np.flatnonzero(length == span)
+        if span < 1:
+            for r in rows.tolist():
+                out[r] = cycle_values(sig, float(starts[r]), float(ends[r]), frequency_hz)
+            continue
+        idx = i0[rows][:, None] + np.arange(span)
+        means = {name: np.mean(getattr(sig, name)[idx], axis=1) for name in VALUE_NAMES}
+        stroke, pitch = stroke_all[idx], pitch_all[idx]
+        amp_s = np.max(stroke, axis=1) - np.min(stroke, axis=1)
+        amp_p = np.max(pitch, axis=1) - np.min(pitch, axis=1)
+        w = np.exp(-2j * np.pi * frequency_hz * sig.t[idx])
+        xs = np.sum((stroke - stroke.mean(axis=1, keepdims=True)) * w, axis=1)
+        xp = np.sum((pitch - pitch.mean(axis=1, keepdims=True)) * w, axis=1)
+        for k, r in enumerate(rows.tolist()):
+            vals = {name: float(means[name][k]) for name in VALUE_NAMES}
+            vals["stroke_amplitude_deg"] = float(amp_s[k]) / 2.0
+            vals["pitch_amplitude_deg"] = float(amp_p[k]) / 2.0
+            vals["pitch_lead_deg"] = _lead_deg(xs[k], xp[k])
+            out[r] = vals
+    return out
+
+
+def _lead_deg(xs: complex, xp: complex) -> float:
+    """phase_offset_deg's last step from the two Fourier sums."""
+    if abs(xs) < 1e-9 or abs(xp) < 1e-9:
+        return float("nan")
+    d = float(np.degrees(np.angle(xp) - np.angle(xs)))
+    return -((-d + 180.0) % 360.0 - 180.0)
 
 
 def resample_cycle(sig: Signals, start: float, end: float, bins: int) -> dict[str, np.ndarray]:

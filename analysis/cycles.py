@@ -31,8 +31,9 @@ class Cycles:
 
 
 def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low-pass (sosfiltfilt): no delay, so averages and phases are not biased."""
-    if len(x) < 3 * (order + 1) * 2 or cutoff_hz >= fs / 2:
+    """Zero-phase Butterworth low-pass (sosfiltfilt) along the last axis: no delay, so averages and phases are not
+    biased. A 2-D x filters each row (the same values as one call per row)."""
+    if np.shape(x)[-1] < 3 * (order + 1) * 2 or cutoff_hz >= fs / 2:
         return np.asarray(x, dtype=float)
     return signal.sosfiltfilt(_butter(order, float(cutoff_hz), float(fs)), np.asarray(x, dtype=float))
 
@@ -43,22 +44,21 @@ def _butter(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
 
 
 def upward_crossings(t: np.ndarray, x: np.ndarray, hysteresis: float) -> np.ndarray:
-    """Times where x rises through 0, having been below -hysteresis since the last one (linear interpolation)."""
-    out = []
-    armed = False
+    """Times where x rises through 0, having been below -hysteresis since the last one (linear interpolation).
+
+    Vectorised: among the samples that are below -hysteresis or at/above 0, a crossing is each one at/above 0
+    whose predecessor in that list is below (the arming state machine, without a Python loop)."""
     below = x < -hysteresis
-    above = x >= 0
-    idx = np.flatnonzero(below | above)
-    for i in idx:
-        if below[i]:
-            armed = True
-        elif armed and i > 0:
-            j = i - 1
-            x0, x1 = x[j], x[i]
-            frac = 0.0 if x1 == x0 else -x0 / (x1 - x0)
-            out.append(t[j] + frac * (t[i] - t[j]))
-            armed = False
-    return np.asarray(out, dtype=float)
+    idx = np.flatnonzero(below | (x >= 0))
+    if len(idx) < 2:
+        return np.zeros(0)
+    hit = idx[1:][below[idx[:-1]] & ~below[idx[1:]]]
+    hit = hit[hit > 0]
+    j = hit - 1
+    x0, x1 = x[j], x[hit]
+    same = x1 == x0
+    frac = np.where(same, 0.0, -x0 / np.where(same, 1.0, x1 - x0))
+    return np.asarray(t[j] + frac * (t[hit] - t[j]), dtype=float)
 
 
 def firmware_windows(t: np.ndarray, cycle: np.ndarray, n_cycles: int) -> tuple[np.ndarray, np.ndarray]:

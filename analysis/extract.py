@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.cycle_stats import VALUE_NAMES, cycle_values, resample_cycle
+from analysis.cycle_stats import VALUE_NAMES, cycle_values_many, resample_cycle
 from analysis.cycles import choose, detect_cycles
 from analysis.kinematics import pitch_phase_deg, spo_from_pitch_lead
 from analysis.quality import FLAG_NAMES, Thresholds, flags_for
@@ -77,8 +77,8 @@ def extract_gait(rec: Recording, settings: Settings | None = None) -> GaitRows:
     keep = settings.kept(n)
     used = choose(cyc, keep)
     cycle_rows = []
-    for number, start, end, u in zip(cyc.numbers, cyc.starts, cyc.ends, used, strict=True):
-        vals = cycle_values(sig, float(start), float(end), f)
+    per_cycle = cycle_values_many(sig, cyc.starts, cyc.ends, f)
+    for number, start, end, u, vals in zip(cyc.numbers, cyc.starts, cyc.ends, used, per_cycle, strict=True):
         vals["phase_offset_deg"] = float(spo_from_pitch_lead(vals.pop("pitch_lead_deg"), ident["direction"]))
         cycle_rows.append({"campaign_id": ident["campaign_id"], "material": ident["material"],
                            "gait_id": ident["gait_id"], "cycle": int(number), "used": bool(u),

@@ -28,7 +28,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.stream_reader import CRCValidationError
 from mcap_protobuf.decoder import DecoderFactory
 
-from domain.recording import FORMAT_VERSION, METADATA_NAME
+from domain.recording import FORMAT_VERSION, METADATA_NAME, fast_read
 from domain.recording.timeline import Timeline
 from protocol.messages import SAMPLE_DTYPE
 
@@ -82,7 +82,10 @@ class Recording:
         """Samples missing between the first and last index (gaps in the index sequence)."""
         if len(self.index) < 2:
             return 0
-        return int(self.index[-1] - self.index[0] + 1 - len(np.unique(self.index)))
+        idx = self.index
+        steps = np.diff(idx)
+        distinct = 1 + np.count_nonzero(steps) if np.all(steps >= 0) else len(np.unique(idx))  # sorted: no sort
+        return int(idx[-1] - idx[0] + 1 - distinct)
 
     def wire_bytes(self, direction: str) -> bytes:
         """The whole byte stream of one direction ("tx" host->device, "rx" device->host); needs wire=True."""
@@ -113,6 +116,7 @@ class _Collector:
         self.messages: dict[str, list[Any]] = {}
         self.wire: dict[str, list[tuple[int, bytes]]] = {"tx": [], "rx": []} if wire else {}
         self.want_wire = wire
+        self.fast: tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray] | None = None  #: fast_read's
 
     def needs_decoding(self, topic: str) -> bool:
         return self.want_wire or topic not in WIRE_TOPICS
@@ -257,8 +261,9 @@ def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validat
             return {}  # not ours: read_recording says so, without decoding another tool's channels
         if attachments or validate:
             col.attachments = {a.name: bytes(a.data) for a in reader.iter_attachments()}
-        for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
-            col.add(topic, msg, log_time)
+        if validate or col.want_wire or topics is None or not _read_fast(path, memoryview(data), summary, col, topics):
+            for topic, msg, log_time in _decoded(reader.iter_messages(topics=topics, log_time_order=False), col):
+                col.add(topic, msg, log_time)
     if validate:
         if summary.statistics is None:
             raise RecordingError(f"{path}: no message statistics in the summary (the writer did not finish); "
@@ -268,6 +273,46 @@ def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validat
             raise RecordingError(f"{path}: message counts differ from the summary ({col.counts} vs {expected}); "
                                  "the file is damaged: re-run this gait")
     return meta.get(METADATA_NAME, {})
+
+
+def _read_fast(path: Path, data: memoryview, summary: Any, col: _Collector, topics: list[str]) -> bool:
+    """The extraction read through the chunks' message indexes (domain.recording.fast_read: sample blocks decoded
+    with numpy, no per-message objects); False where that path does not apply (the mcap library reads instead)."""
+    channels = [ch for ch in summary.channels.values() if ch.topic in topics]
+    samples = [ch for ch in channels if ch.topic == "/fin/samples"]
+    if len(samples) > 1:
+        return False
+    try:
+        found = fast_read.indexed(data, summary, {ch.id for ch in channels})
+        fast = fast_read.sample_blocks(found, summary, samples[0], SAMPLE_FIELDS) if samples else None
+        side = fast_read.decode_each(found, summary, [ch for ch in channels if ch.topic != "/fin/samples"])
+    except fast_read.NoFastPath:
+        return False
+    except fast_read.ChunkCRCError:
+        raise _damaged(path, "chunk CRC mismatch") from None
+    for topic, msg, log_time in side:
+        col.add(topic, msg, log_time)
+    if fast is not None and len(fast[2]):
+        col.fast = fast
+        col.counts["/fin/samples"] = len(fast[2])
+    return True
+
+
+def _fast_samples(scalars: dict[str, np.ndarray], raw: dict[str, np.ndarray], counts: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """_samples and _block_table from fast_read's arrays (the same values and dtypes)."""
+    table = np.zeros(len(counts), BLOCK_DTYPE)
+    table["first_index"], table["t0_us"] = scalars["first_index"], scalars["t0_us"]
+    table["period_us"], table["count"] = scalars["period_us"], counts
+    offset = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    index = np.repeat(table["first_index"], counts) + offset
+    t_us = np.repeat(table["t0_us"].astype(np.float64), counts) + offset * np.repeat(
+        table["period_us"].astype(np.float64), counts)
+    values = {name: raw[name].astype(SAMPLE_DTYPE[name]) for name in SAMPLE_FIELDS}
+    if len(index) > 1 and not np.all(np.diff(index) >= 0):  # blocks out of order: as _samples, a stable sort
+        order = np.argsort(index, kind="stable")
+        index, t_us, values = index[order], t_us[order], {k: v[order] for k, v in values.items()}
+    return index, t_us, values, table
 
 
 def _read_recover(path: Path, col: _Collector, topics: list[str] | None) -> dict[str, str]:
@@ -346,9 +391,12 @@ def read_recording(path: str | Path, recover: bool = False, *, wire: bool = Fals
         )
     _check_format(path, meta)
     try:
-        index, t_us, raw = _samples(col.blocks)
+        if col.fast is not None:
+            index, t_us, raw, blocks = _fast_samples(*col.fast)
+        else:
+            index, t_us, raw = _samples(col.blocks)
+            blocks = _block_table(col.blocks)
         gait = col.gait or json.loads(meta.get("gait", "{}"))
-        blocks = _block_table(col.blocks)
     except Exception as exc:  # a file whose CRCs were not computed (0) and whose content does not parse
         raise RecordingError(f"{path}: damaged recording content ({type(exc).__name__}); restore it from a backup "
                              "or re-run this gait") from None

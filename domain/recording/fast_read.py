@@ -1,0 +1,306 @@
+"""The recording reader's fast path: messages found through the chunks' message indexes, sample blocks decoded
+with numpy straight from the protobuf bytes (no per-message objects), side channels with cached protobuf classes.
+
+Used by domain.recording.reader for the extraction read (no wire bytes, no validation, no recovery). Anything this
+path does not know (another compression, a field it cannot place, counts that differ from the summary) raises
+NoFastPath and the reader falls back to the mcap library, so the result is always the library's. A SampleBlock is a
+sequence of varints only (scalars, and packed repeated sint32 / uint32 fields: tag, length, values), so the whole
+concatenated stream of blocks is decoded in one vectorised pass and then split by field, all messages at once.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zstandard
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+OP_CHUNK, OP_MESSAGE_INDEX, OP_MESSAGE = 0x06, 0x07, 0x05
+_CHUNK_HEAD = struct.Struct("<QQQI")  #: message start/end time, uncompressed size, uncompressed CRC
+_F = descriptor_pb2.FieldDescriptorProto
+#: protobuf types this decoder turns into numpy (all varint-encoded)
+_VARINT_TYPES = {_F.TYPE_UINT32, _F.TYPE_UINT64, _F.TYPE_SINT32, _F.TYPE_SINT64, _F.TYPE_INT32, _F.TYPE_INT64,
+                 _F.TYPE_BOOL}
+_ZSTD = zstandard.ZstdDecompressor()
+_CLASSES: dict[tuple[str, bytes], Any] = {}  #: (schema name, schema data) -> protobuf class, over every file read
+
+
+class NoFastPath(Exception):
+    """This file needs the mcap library's reader (the fast path does not handle something in it)."""
+
+
+class ChunkCRCError(Exception):
+    """A chunk's decompressed records fail its CRC."""
+
+
+def message_class(schema: Any) -> Any:
+    """The protobuf class of an MCAP protobuf schema, built once per distinct schema (not once per file)."""
+    key = (schema.name, bytes(schema.data))
+    cls = _CLASSES.get(key)
+    if cls is None:
+        fds = descriptor_pb2.FileDescriptorSet.FromString(key[1])
+        pool = descriptor_pool.DescriptorPool()
+        pending = {fd.name: fd for fd in fds.file}
+
+        def add(fd: descriptor_pb2.FileDescriptorProto) -> None:
+            for dep in fd.dependency:
+                if dep in pending:
+                    add(pending.pop(dep))
+            pool.Add(fd)
+
+        while pending:
+            add(pending.popitem()[1])
+        cls = _CLASSES[key] = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+    return cls
+
+
+def _fields(schema: Any) -> dict[int, tuple[str, int, bool]]:
+    """field number -> (name, protobuf type, repeated) of a schema's message; NoFastPath for non-varint fields."""
+    desc = message_class(schema).DESCRIPTOR
+    out = {}
+    for f in desc.fields:
+        if f.type not in _VARINT_TYPES:
+            raise NoFastPath(f"field {f.name} is not a varint")
+        out[f.number] = (f.name, f.type, bool(f.is_repeated))
+    return out
+
+
+def _chunk_records(data: memoryview, ci: Any) -> np.ndarray:
+    """The decompressed records of one chunk (CRC-checked where the writer computed one) as uint8."""
+    pos = ci.chunk_start_offset
+    if data[pos] != OP_CHUNK:
+        raise NoFastPath("chunk index does not point at a chunk")
+    _, _, usize, ucrc = _CHUNK_HEAD.unpack_from(data, pos + 9)
+    pos += 9 + _CHUNK_HEAD.size
+    (clen,) = struct.unpack_from("<I", data, pos)
+    compression = bytes(data[pos + 4:pos + 4 + clen]).decode()
+    pos += 4 + clen
+    (rlen,) = struct.unpack_from("<Q", data, pos)
+    raw = data[pos + 8:pos + 8 + rlen]
+    if compression == "zstd":
+        out = _ZSTD.decompress(raw, max_output_size=usize)
+    elif compression == "":
+        out = bytes(raw)
+    else:
+        raise NoFastPath(f"compression {compression!r}")
+    if len(out) != usize:
+        raise NoFastPath("chunk size differs from its header")
+    if ucrc and zlib.crc32(out) != ucrc:
+        raise ChunkCRCError("chunk CRC mismatch")
+    return np.frombuffer(out, np.uint8)
+
+
+def _u64_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Little-endian uint64 at each byte position of buf."""
+    return np.ascontiguousarray(buf[pos[:, None] + np.arange(8)]).view("<u8").ravel()
+
+
+def indexed(data: memoryview, summary: Any, channel_ids: set[int]) -> dict[int, tuple[np.ndarray, np.ndarray,
+                                                                                         np.ndarray]]:
+    """channel id -> (message data bytes concatenated (uint8), each message's start in it, its length), in file
+    order, for the channels asked; found through each chunk's message index. NoFastPath when a channel's
+    message count differs from the summary's statistics."""
+    parts: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {c: [] for c in channel_ids}
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        wanted = [c for c in channel_ids if c in ci.message_index_offsets]
+        if not wanted:
+            continue
+        records = None
+        for cid in wanted:
+            at = ci.message_index_offsets[cid]
+            if data[at] != OP_MESSAGE_INDEX:
+                raise NoFastPath("message index offset does not point at a message index")
+            (n_bytes,) = struct.unpack_from("<I", data, at + 1 + 8 + 2)
+            if not n_bytes:
+                continue
+            pairs = np.frombuffer(data, "<u8", n_bytes // 8, at + 1 + 8 + 2 + 4)
+            offsets = np.sort(pairs[1::2].astype(np.int64))
+            if records is None:
+                records = _chunk_records(data, ci)
+            if offsets[-1] + 31 > len(records) or np.any(records[offsets] != OP_MESSAGE):
+                raise NoFastPath("message index offset does not point at a message")
+            length = _u64_at(records, offsets + 1).astype(np.int64) - 22  # channel, sequence, log and publish time
+            if np.any(length < 0) or np.any(offsets + 31 + length > len(records)):
+                raise NoFastPath("message record out of its chunk")
+            mv = memoryview(records)
+            joined = b"".join([mv[o:o + n] for o, n in zip((offsets + 31).tolist(), length.tolist(), strict=True)])
+            parts[cid].append((np.frombuffer(joined, np.uint8), length))
+    out = {}
+    counts = summary.statistics.channel_message_counts if summary.statistics is not None else None
+    for cid, items in parts.items():
+        lengths = np.concatenate([x[1] for x in items]) if items else np.zeros(0, np.int64)
+        if counts is None or counts.get(cid, 0) != len(lengths):
+            raise NoFastPath("message index counts differ from the summary")
+        buf = np.concatenate([x[0] for x in items]) if items else np.zeros(0, np.uint8)
+        out[cid] = (buf, np.cumsum(lengths) - lengths, lengths)
+    return out
+
+
+@dataclass
+class _Layout:
+    """Where one message's fields sit, in varints from its first: tags (position, value), scalars (name ->
+    position of the value), packed fields (name -> (first value, end, position of the length))."""
+
+    tags: list[tuple[int, int]]
+    scalars: dict[str, int]
+    packed: dict[str, tuple[int, int, int]]
+
+
+def _layout(vals: np.ndarray, vstart: np.ndarray, ends: np.ndarray, f: int, last: int, end_byte: int,
+            fields: dict[int, tuple[str, int, bool]]) -> _Layout:
+    """Walk one message's varints [f, last) (its bytes end at end_byte)."""
+    out = _Layout([], {}, {})
+    i = f
+    while i < last:
+        if i + 1 >= last:
+            raise NoFastPath("field without a value")
+        tag = int(vals[i])
+        number, wire = tag >> 3, tag & 7
+        if number not in fields:
+            raise NoFastPath(f"unknown field {number}")
+        name, _, repeated = fields[number]
+        if name in out.scalars or name in out.packed:
+            raise NoFastPath(f"field {name} twice")
+        out.tags.append((i - f, tag))
+        if wire == 0 and not repeated:
+            out.scalars[name] = i + 1 - f
+            i += 2
+        elif wire == 2 and repeated:
+            payload_end = int(ends[i + 1]) + 1 + int(vals[i + 1])
+            j = int(np.searchsorted(vstart, payload_end))
+            if payload_end > end_byte or (payload_end < end_byte and (j >= len(vstart) or
+                                                                       int(vstart[j]) != payload_end)):
+                raise NoFastPath("length-delimited field does not end on a varint")
+            out.packed[name] = (i + 2 - f, j - f, i + 1 - f)
+            i = j
+        else:
+            raise NoFastPath(f"field {name}: wire type {wire}")
+    return out
+
+
+def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, schema: Any
+                           ) -> tuple[dict[str, np.ndarray], dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """Decode protobuf messages made only of varint fields (scalars and packed repeated), all at once.
+
+    Returns (scalar field -> value per message (uint64; 0 where absent, as protobuf), repeated field -> (values
+    of every message concatenated (int64, zigzag undone for sint), count per message)). NoFastPath for anything
+    unexpected (a wire type other than varint / length-delimited, an unknown or repeated-twice field)."""
+    fields = _fields(schema)
+    m = len(starts)
+    scalars = {name: np.zeros(m, np.uint64) for name, _, rep in fields.values() if not rep}
+    if not m or not len(buf):
+        return scalars, {name: (np.zeros(0, np.int64), np.zeros(m, np.int64))
+                         for name, _, rep in fields.values() if rep}
+    term = buf < 0x80
+    if not term[-1]:
+        raise NoFastPath("stream does not end with a complete varint")
+    ends = np.flatnonzero(term)
+    nbytes = np.diff(ends, prepend=-1)
+    vstart = ends - nbytes + 1
+    # each varint's last four bytes as one little-endian uint32 (an unaligned strided view: one gather), its last
+    # byte the most significant 7 bits; every sample value is 1-3 bytes, the few longer ones (times, indexes) follow
+    low = np.zeros(len(buf) + 3, np.uint8)
+    low[3:] = buf & 0x7F
+    w = np.ndarray((len(buf),), dtype="<u4", buffer=low, offset=0, strides=(1,))[ends]
+    v1 = w >> 24
+    v2 = (v1 << 7) | ((w >> 16) & 0x7F)
+    vals = np.where(nbytes == 1, v1, np.where(nbytes == 2, v2, (v2 << 7) | ((w >> 8) & 0x7F))).astype(np.uint64)
+    act = np.flatnonzero(nbytes > 3)
+    if len(act):
+        n, e = nbytes[act], ends[act] + 3  # positions in `low`
+        if n.max() > 10:
+            raise NoFastPath("varint longer than 10 bytes")
+        v = np.zeros(len(act), np.uint64)
+        for k in range(int(n.max())):
+            v = np.where(n > k, (v << np.uint64(7)) | low[e - k], v)
+        vals[act] = v
+    first = np.searchsorted(vstart, starts)
+    last = np.searchsorted(vstart, starts + lengths)  # exclusive
+    if np.any(vstart[np.minimum(first, len(vstart) - 1)] != starts):
+        raise NoFastPath("message does not start on a varint")
+    # messages with the same number of varints share a layout (a block's count fixes its packed fields' varints):
+    # one Python walk per layout, then every message of it checked and sliced as a matrix
+    nvar = last - first
+    kinds = np.unique(nvar)
+    if len(kinds) > 64:
+        raise NoFastPath("too many message layouts")
+    reps = {name: kind for name, kind, rep in fields.values() if rep}
+    counts = {name: np.zeros(m, np.int64) for name in reps}
+    groups = []
+    for k in kinds.tolist():
+        who = np.flatnonzero(nvar == k)
+        layout = _layout(vals, vstart, ends, int(first[who[0]]), int(last[who[0]]),
+                         int(starts[who[0]] + lengths[who[0]]), fields)
+        at = first[who][:, None] + np.arange(k)
+        mat, end = vals[at], ends[at]  # (messages, varints) of this layout
+        pos, tags = zip(*layout.tags, strict=True) if layout.tags else ((), ())
+        if not np.array_equal(mat[:, list(pos)], np.broadcast_to(np.array(tags, np.uint64), (len(who), len(pos)))):
+            raise NoFastPath("messages of one size with different fields")
+        packed = [(name, a, b) for name, (a, b, _) in layout.packed.items()]
+        full = [(a, b) for _, a, b in packed if b > a]
+        if full:  # a packed field's length varint is the byte span of its values
+            fa, fb = (np.array(x) for x in zip(*full, strict=True))
+            if not np.array_equal(end[:, fb - 1] - end[:, fa - 1], mat[:, fa - 1].astype(np.int64)):
+                raise NoFastPath("packed field length differs from its values")
+        if any(b == a for _, a, b in packed) and np.any(mat[:, [a - 1 for _, a, b in packed if b == a]]):
+            raise NoFastPath("empty packed field with a length")
+        for name, a, b in packed:
+            counts[name][who] = b - a
+        for name, p in layout.scalars.items():
+            scalars[name][who] = mat[:, p]
+        groups.append((who, mat, layout))
+    out = {}
+    for name, kind in reps.items():
+        count = counts[name]
+        parts = [(who, mat[:, layout.packed[name][0]:layout.packed[name][1]]) for who, mat, layout in groups
+                 if name in layout.packed]
+        if len(parts) == 1 and len(parts[0][0]) == m:
+            v = parts[0][1].astype(np.int64).ravel()
+        else:
+            offs = np.cumsum(count) - count
+            v = np.zeros(int(count.sum()), np.int64)
+            for who, block in parts:
+                v[(offs[who][:, None] + np.arange(block.shape[1])).ravel()] = block.ravel()
+        if kind in (_F.TYPE_SINT32, _F.TYPE_SINT64):
+            v = (v >> 1) ^ -(v & 1)
+        out[name] = (v, count)
+    return scalars, out
+
+
+def sample_blocks(found: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], summary: Any, channel: Any,
+                  names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
+    """The /fin/samples blocks of a file (`found` by `indexed`): (block scalars: first_index, t0_us, period_us
+    (uint64 per block), sample field -> values of every block in file order, samples per block). NoFastPath where
+    the blocks are not uniform (a field's count differs from the others')."""
+    schema = summary.schemas.get(channel.schema_id)
+    if schema is None or schema.encoding != "protobuf" or channel.message_encoding != "protobuf":
+        raise NoFastPath("not a protobuf channel")
+    buf, starts, lengths = found[channel.id]
+    scalars, repeated = decode_varint_messages(buf, starts, lengths, schema)
+    if any(n not in repeated for n in names) or any(k not in scalars for k in ("first_index", "t0_us", "period_us")):
+        raise NoFastPath("sample block fields differ")
+    count = repeated[names[0]][1]
+    if any(not np.array_equal(repeated[n][1], count) for n in names):
+        raise NoFastPath("sample fields of different lengths in one block")
+    return scalars, {n: repeated[n][0] for n in names}, count
+
+
+def decode_each(found: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], summary: Any, channels: list[Any]
+                ) -> list[tuple[str, Any, int]]:
+    """(topic, decoded protobuf message, 0) of every message of the given channels (found by `indexed`), per
+    channel in file order."""
+    out = []
+    for ch in channels:
+        schema = summary.schemas.get(ch.schema_id)
+        if schema is None or schema.encoding != "protobuf" or ch.message_encoding != "protobuf":
+            raise NoFastPath("not a protobuf channel")
+        parse: Callable[[bytes], Any] = message_class(schema).FromString
+        buf, starts, lengths = found[ch.id]
+        raw = buf.tobytes()
+        out += [(ch.topic, parse(raw[s:s + n]), 0) for s, n in zip(starts.tolist(), lengths.tolist(), strict=True)]
+    return out
