@@ -50,6 +50,7 @@ from bench.estimate import duration, estimate  # noqa: E402
 from bench.planner import Decision, candidates  # noqa: E402
 from bench.runner import Context, Runner  # noqa: E402
 from domain.gait import Gait  # noqa: E402
+from domain.tables import LOWER, UPPER  # noqa: E402
 
 FINS = ("rigid", "pdms-1-10", "pdms-1-20")
 DOC = ROOT / "docs" / "campaign.md"
@@ -225,6 +226,23 @@ def score(material: str, train_rows: pd.DataFrame, evaluation: pd.DataFrame, fam
     return m["thrust_mae_n"], m["power_mae_w"]
 
 
+def gp_score(train_rows: pd.DataFrame, evaluation: pd.DataFrame) -> tuple[float, float]:
+    """The planner's own surrogate (analysis.planner.gp, fitted afresh) as a model: (thrust, power) MAE on the
+    evaluation set; a second family beside --family, the same for every strategy."""
+    from analysis.planner.gp import GP
+
+    cols = ["frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg"]
+    lo, hi = np.array(LOWER), np.array(UPPER)
+    x = (train_rows[cols].to_numpy(np.float64) - lo) / (hi - lo)
+    xe = (evaluation[cols].to_numpy(np.float64) - lo) / (hi - lo)
+    d, de = train_rows["direction"].to_numpy(int), evaluation["direction"].to_numpy(int)
+    out = []
+    for o in ("thrust_n", "power_w"):
+        gp = GP(None, len(set(d.tolist())) > 1).fit(x, d, train_rows[o].to_numpy(), train_rows[f"{o}_se"].to_numpy())
+        out.append(float(np.abs(gp.predict(xe, de)[0] - evaluation[o].to_numpy()).mean()))
+    return out[0], out[1]
+
+
 def reach(curve: list[tuple[int, float]], target: float) -> float:
     """The gaits at which a learning curve (n, error; n ascending) first reaches `target` (linear between points;
     inf if never)."""
@@ -280,14 +298,19 @@ def main() -> None:
         print(f"== {fin}: table {n_table} gaits, evaluation {len(evaluation)} gaits (measured on sim:// or cached: "
               f"{pool_s:.0f} s)", flush=True)
         budget = math.ceil(n_table / 4)
+        fin_cache = args.cache / fin / f"results_{args.family}_{args.seeds}_{args.max_epochs}_{args.eval}.json"
+        if fin_cache.exists() and not args.short:
+            results[fin] = json.loads(fin_cache.read_text())
+            print(f"  results cached in {fin_cache}", flush=True)
+            continue
         a_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in ADAPTIVE_POINTS} | {budget})
         r_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in RANDOM_POINTS})
-        rows, saved = [], []
+        rows, saved, times_fin = [], [], []
         steps = candidates(cp.plan(c))
         for seed in range(args.seeds):
             t0 = time.perf_counter()
             order, times, chosen = adaptive_sequence(c, table, budget, seed, args.seed_gaits)
-            all_times += times
+            times_fin += times
             full_s, chosen_s = tank_time(fin, steps, chosen)
             saved.append((full_s, chosen_s))
             print(f"  seed {seed}: adaptive {len(order)} gaits chosen in {time.perf_counter() - t0:.0f} s "
@@ -297,11 +320,16 @@ def main() -> None:
                                       ("full", list(range(n_table)), [n_table])):
                 for n in points:
                     t, p = score(fin, table.iloc[seq[:n]], evaluation, args.family, seed, args.max_epochs)
-                    rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p})
-                    print(f"    {name:8} n={n:4d}  thrust MAE {t:.4f} N  power MAE {p:.4f} W", flush=True)
-        results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved}
+                    gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
+                    rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p,
+                                 "gp_thrust_mae_n": gt, "gp_power_mae_w": gp})
+                    print(f"    {name:8} n={n:4d}  {args.family}: thrust MAE {t:.4f} N  power MAE {p:.4f} W;  "
+                          f"gp: {gt:.4f} N  {gp:.4f} W", flush=True)
+        results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved, "acquisition_s": times_fin}
+        fin_cache.write_text(json.dumps(results[fin]))
     if args.pool_only:
         return
+    all_times = [t for r in results.values() for t in r["acquisition_s"]]
     summary = summarise(results, all_times)
     (out / "results.json").write_text(json.dumps({"results": results, "summary": summary,
                                                   "acquisition_s": all_times}, indent=1))
