@@ -1,4 +1,5 @@
-"""`finbench view FILE.mcap`: open a recording in Rerun, or save an .rrd beside it when there is no display."""
+"""`finbench view FILE.mcap | CAMPAIGN_DIR`: open recordings in Rerun with finbench's blueprint, or save an .rrd
+beside them when there is no display."""
 
 from __future__ import annotations
 
@@ -8,21 +9,31 @@ import click
 
 
 @click.command()
-@click.argument("path", type=click.Path(dir_okay=False, exists=True, path_type=Path))
+@click.argument("path", type=click.Path(exists=True, path_type=Path))
 @click.option("--save", type=click.Path(dir_okay=False, path_type=Path), help="Write this .rrd instead of spawning.")
 def view(path: Path, save: Path | None) -> None:
-    """Show a recording's stroke, pitch, forces, currents and power in Rerun."""
+    """Show a recording's stroke and pitch (commanded over measured), forces, currents, power and events in Rerun;
+    given a campaign directory, every done gait of it on one timeline (each gait's start in the gait log)."""
+    from bench.cli_merge import campaign_recordings
     from bench.integrity import check_recording
-    from bench.live_view import has_display, view_recording
+    from bench.live_view import has_display, view_recordings
     from domain.recording.reader import RecordingError
 
-    if save is None and not has_display() and path.with_suffix(".rrd").exists():
-        raise click.ClickException(f"{path.with_suffix('.rrd')} exists and there is no display; pass --save "
-                                   f"{path.with_suffix('.rrd')} to replace it, or --save NEW.rrd")
+    if path.is_dir():
+        paths = campaign_recordings(path)
+        if not paths:
+            raise click.ClickException(f"{path}: no gait recordings to view; give a campaign directory or a .mcap")
+        default = path / "campaign.rrd"
+    else:
+        paths, default = [path], path.with_suffix(".rrd")
+    if save is None and not has_display() and default.exists():
+        raise click.ClickException(f"{default} exists and there is no display; pass --save {default} to replace "
+                                   "it, or --save NEW.rrd")
     try:
-        check_recording(path)  # a done gait of a campaign directory: its sha256 in the journal
-        out = view_recording(path, save)
+        for p in paths:
+            check_recording(p)  # a done gait of a campaign directory: its sha256 in the journal
+        out = view_recordings(paths, save, default)
     except RecordingError as exc:
         raise click.ClickException(str(exc)) from None
     if out is not None:
-        click.echo(f"wrote {out}; open it with `rerun {out}`")
+        click.echo(f"wrote {out} ({len(paths)} recording(s)); open it with `rerun {out}`")
