@@ -83,6 +83,7 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
 
     if ensemble == 1:
         raise click.BadParameter("an ensemble needs at least 2 members (0: single models)", param_hint="--ensemble")
+    _check_models_out(models_dir)
     if ensemble:
         closed = [f for f in families if get_family(f).closed_form]
         if closed and len(closed) == len(families):
@@ -130,6 +131,32 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
             click.echo(f"  {names[f]:8s} MAE test ({counts['test']} gaits) {tm['thrust_mae_n']:.4f} N "
                        f"{tm['power_mae_w']:.4f} W | holdout ({counts['holdout']}) {hm['thrust_mae_n']:.4f} N "
                        f"{hm['power_mae_w']:.4f} W | {time.perf_counter() - t0:6.1f} s -> {card}")
+
+
+def _check_models_out(models_dir: Path) -> None:
+    """-o must be a new or empty directory or a MODELS folder (model cards), and writable: checked before training,
+    so nothing is mixed into a campaign, a dataset or another folder (issue 20)."""
+    from analysis.cli_verify import kind_of
+
+    if models_dir.exists() and not models_dir.is_dir():
+        raise click.ClickException(f"{models_dir}: a file, not a MODELS directory; choose another -o")
+    if models_dir.is_dir() and any(models_dir.iterdir()) and kind_of(models_dir) != "models":
+        raise click.ClickException(f"{models_dir}: not empty and not a MODELS folder (no model cards); choose a new "
+                                   "or empty -o directory")
+    if models_dir.exists():
+        return
+    top = models_dir
+    while not top.parent.exists() and top.parent != top:
+        top = top.parent
+    try:  # a probe: made and removed again, so a refusal later (a bad dataset) leaves nothing behind
+        models_dir.mkdir(parents=True)
+        for d in [models_dir, *models_dir.parents]:
+            d.rmdir()
+            if d == top:
+                break
+    except OSError as exc:
+        raise click.ClickException(f"{models_dir}: cannot create the MODELS directory ({exc.strerror}); choose a "
+                                   "writable -o") from None
 
 
 @click.command()
