@@ -37,6 +37,7 @@ fin_status_t fin_hydro_init(fin_hydro_t *h, const fin_material_params_t *mp)
     h->hinge_k = mp->youngs_modulus_pa * mp->hinge_g_m3 * h->dr / h->chord;
     h->hinge_c = 2.0 * mp->hinge_damping_ratio * sqrt(h->hinge_k * h->hinge_i);
     h->hinge_limit = mp->hinge_limit_deg * DEG;
+    h->psi0 = mp->broadside_at_zero_pitch > 0.5 ? HYD_PI / 2.0 : 0.0;
     for (int k = 0; k <= FIN_HYDRO_TAB + 1; k++)
         fin_hydro_coeffs((double)k * (HYD_PI / 2.0) / FIN_HYDRO_TAB, &h->cl_tab[k], &h->cd_tab[k]);
     for (int i = 0; i < n; i++) {
@@ -51,6 +52,7 @@ fin_status_t fin_hydro_init(fin_hydro_t *h, const fin_material_params_t *mp)
 
 double fin_hydro_stroke_inertia(const fin_hydro_t *h, double theta)
 {
+    theta -= h->psi0;
     if (!h->flexible) {
         double s = sin(theta);
         return h->j_stroke_plate + h->j_stroke_added * s * s;
@@ -142,12 +144,12 @@ static void hinge_step(fin_hydro_t *h, int i, double moment, double theta_acc, d
     h->beta[i] = b + dt * w;
 }
 
-static void finish(const fin_hydro_in_t *in, fin_hydro_out_t *out);
+static void finish(const fin_hydro_t *h, const fin_hydro_in_t *in, fin_hydro_out_t *out);
 
 /* Rigid plate: every strip has the same angle, forces scale with r^2 (translational) and r (rotational). */
 static fin_status_t rigid_step(const fin_hydro_t *h, const fin_hydro_in_t *in, fin_hydro_out_t *out)
 {
-    plate_angle_t pa = plate_angle(in->theta);
+    plate_angle_t pa = plate_angle(in->theta - h->psi0);
     for (int i = 0; i < h->n; i++) {
         double r = h->r[i];
         strip_force_t f = strip_force(h, r * in->phi_rate, pa, in->theta_rate, 0.0);
@@ -156,7 +158,7 @@ static fin_status_t rigid_step(const fin_hydro_t *h, const fin_hydro_in_t *in, f
         out->tau_stroke += r * f.fy * in->force_scale;
         out->tau_pitch += f.m_spar * in->force_scale;
     }
-    finish(in, out);
+    finish(h, in, out);
     return FIN_OK;
 }
 
@@ -168,7 +170,7 @@ fin_status_t fin_hydro_step(fin_hydro_t *h, const fin_hydro_in_t *in, double dt,
     for (int i = 0; i < h->n; i++) {
         double r = h->r[i], u = r * in->phi_rate;
         double beta = h->beta[i], beta_rate = h->beta_rate[i];
-        double psi = in->theta + beta;
+        double psi = in->theta + beta - h->psi0;
         plate_angle_t pa = plate_angle(psi);
         strip_force_t f = strip_force(h, u, pa, in->theta_rate + beta_rate, beta);
         f.fx *= in->force_scale;
@@ -181,13 +183,13 @@ fin_status_t fin_hydro_step(fin_hydro_t *h, const fin_hydro_in_t *in, double dt,
         out->tau_pitch += h->hinge_k * beta + h->hinge_c * beta_rate;
         hinge_step(h, i, f.m_spar + m_acc, in->theta_acc, dt);
     }
-    finish(in, out);
+    finish(h, in, out);
     return FIN_OK;
 }
 
-static void finish(const fin_hydro_in_t *in, fin_hydro_out_t *out)
+static void finish(const fin_hydro_t *h, const fin_hydro_in_t *in, fin_hydro_out_t *out)
 {
-    out->fx = -out->fx; /* thrust axis x points against the plate normal at zero pitch (README: axes) */
+    out->fx = h->psi0 > 0.0 ? out->fx : -out->fx; /* x: the forward gaits of the table push towards +x (README: axes) */
     out->lift = out->fy * cos(in->phi);
     out->side = -out->fy * sin(in->phi);
 }

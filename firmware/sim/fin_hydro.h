@@ -14,6 +14,8 @@ typedef struct {
     double m_plate, m_added;            /* per strip (kg) */
     double hinge_i, hinge_k, hinge_c;   /* per strip: inertia about the spar, stiffness, damping */
     double hinge_limit;                 /* rad */
+    double psi0;                        /* plate angle in the flow = theta + beta - psi0: pi/2 when the plate is
+                                           broadside to the stroke at zero pitch (heave-pitch), 0 edgewise */
     int flexible;
     double beta[FIN_HYDRO_MAX_STRIPS];  /* hinge deflection (rad) */
     double beta_rate[FIN_HYDRO_MAX_STRIPS];

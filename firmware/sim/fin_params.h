@@ -8,15 +8,15 @@
 /* Material / fin / servo keys of materials/<name>.toml (every key required; meanings in README.md). */
 #define FIN_MATERIAL_KEYS(X) \
     X(youngs_modulus_pa) X(hinge_enabled) X(hinge_g_m3) X(hinge_damping_ratio) X(hinge_limit_deg) \
-    X(hinge_cp_frac) X(camber_gain) X(camber_peak_deg) \
+    X(hinge_cp_frac) X(camber_gain) X(camber_peak_deg) X(broadside_at_zero_pitch) \
     X(n_strips) X(r_root_m) X(r_tip_m) X(chord_m) X(plate_thickness_m) X(plate_density) \
     X(water_density) X(k3d) X(c_rot_normal) X(c_rot_reversed) X(added_mass_coeff) \
     X(cycle_variability) X(low_speed_jitter_n) X(low_speed_ref_m_s) \
     X(supply_v) X(source_r_ohm) X(quiescent_a) X(supply_sinks_current) \
     X(stroke_km) X(stroke_r_ohm) X(stroke_eff) X(stroke_j) X(stroke_arm_j) X(stroke_inl_a) X(stroke_wnl_rad_s) \
-    X(stroke_coulomb_frac) X(stroke_kp) X(stroke_ki) X(stroke_kd) X(stroke_kff) \
+    X(stroke_coulomb_frac) X(stroke_i_limit_a) X(stroke_kp) X(stroke_ki) X(stroke_kd) X(stroke_kff) \
     X(pitch_km) X(pitch_r_ohm) X(pitch_eff) X(pitch_j) X(pitch_inl_a) X(pitch_wnl_rad_s) \
-    X(pitch_coulomb_frac) X(pitch_kp) X(pitch_ki) X(pitch_kd) X(pitch_kff)
+    X(pitch_coulomb_frac) X(pitch_i_limit_a) X(pitch_kp) X(pitch_ki) X(pitch_kd) X(pitch_kff)
 
 /* Sensor board keys of sensors.toml: per-board error and the noise model (the nominal ADC scaling is FIN_NOMINAL_*
    of core/generated/fin_domain.h, from domain/channels.toml). */

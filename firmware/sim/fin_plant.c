@@ -55,6 +55,8 @@ fin_status_t fin_plant_init(fin_plant_t *p, const fin_material_t *m, uint64_t se
                             mp->pitch_wnl_rad_s, mp->pitch_coulomb_frac);
     if (st != FIN_OK) return st;
     p->servo[0].supply_sinks = p->servo[1].supply_sinks = mp->supply_sinks_current > 0.5;
+    p->servo[0].i_limit = mp->stroke_i_limit_a;
+    p->servo[1].i_limit = mp->pitch_i_limit_a;
     fin_rng_t board;
     fin_rng_seed(&board, seed ^ 0xB0A4Du);
     st = fin_sensors_init(&p->sensors, &p->m.s, &board);

@@ -26,6 +26,10 @@ fin_status_t fin_servo_step(fin_servo_t *s, double tau_load, double v_supply, do
 {
     if (s == 0 || !(dt > 0.0) || !(v_supply > 0.0)) return FIN_ERR_ARG;
     double v = s->v_cmd > v_supply ? v_supply : (s->v_cmd < -v_supply ? -v_supply : s->v_cmd);
+    if (s->i_limit > 0.0) { /* current regulation (chopping): the bridge lowers its mean voltage to hold the limit */
+        double emf = s->km * s->rate, lo = emf - s->r_ohm * s->i_limit, hi = emf + s->r_ohm * s->i_limit;
+        v = v < lo ? lo : (v > hi ? hi : v);
+    }
     double gain = s->eff * s->km / s->r_ohm;
     double damp = gain * s->km + s->b_visc;
     double w0 = s->rate;

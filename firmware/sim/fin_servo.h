@@ -10,6 +10,7 @@ typedef struct {
     double angle, rate, acc;       /* rad, rad/s, rad/s^2 */
     double v_cmd;                  /* commanded (clipped) motor voltage */
     double i_motor, i_supply;      /* armature current; current drawn into the H-bridge */
+    double i_limit;                /* the driver's current regulation: |armature current| <= i_limit (0: none) */
     int supply_sinks;              /* 1: regenerated current flows back into the supply (i_supply < 0); 0: the
                                       bench supply cannot sink it, the bridge brakes it away (i_supply >= 0) */
 } fin_servo_t;
