@@ -22,7 +22,7 @@ from domain.recording import schemas
 
 TOPIC = "/fin/calibrated"
 #: the default rate of the topic (Hz): 20+ points a cycle for gaits up to 2 Hz, +28 % file size at 200 Hz sampling
-#: and +6 % at the campaign default 1 kHz (docs/viewing.md, "Size"); 0 switches the topic off
+#: and +7.4 % at the campaign default 1 kHz (docs/architecture.md, "Recording format"); 0 switches the topic off
 CALIBRATED_HZ = 40.0
 UNITS = schemas.CALIBRATED_UNITS
 
