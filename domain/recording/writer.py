@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
 from domain import __version__
 from domain.checksum import sha256_of
 from domain.gait import Gait
 from domain.recording import FORMAT_VERSION, METADATA_NAME, calibrated, can_frames, schemas
+from domain.recording.fast_write import FastWriter
 from domain.recording.timeline import Timeline
 from protocol.messages import PROTOCOL_MAJOR, PROTOCOL_MINOR, SAMPLE_DTYPE, EventKind, FaultFlag, State
 
@@ -84,7 +84,7 @@ class GaitRecorder:
         self.final = self.directory / final_name(gait_id)
         self._fh = open(self.partial, "wb")  # noqa: SIM115 - closed in finish/abort
         # data-section CRC on too (the reader checks it with the chunk and summary CRCs: any changed byte is noticed)
-        self._w = McapWriter(self._fh, chunk_size=chunk_size, compression=compression, enable_data_crcs=True)
+        self._w = FastWriter(self._fh, chunk_size=chunk_size, compression=compression, enable_data_crcs=True)
         self._w.start(profile="", library="finbench")
         self._channels: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
@@ -220,11 +220,11 @@ class GaitRecorder:
         if not every:
             return
         self._every, self._period_us = every, float(msg.period_us)
-        index = msg.first_index + np.arange(len(msg.samples), dtype=np.int64)
-        keep = index % every == 0
-        if keep.any():
-            self._kept.append(msg.samples[keep])
-            self._kept_at.append((index[keep], msg.t0_us + (index[keep] - msg.first_index) * float(msg.period_us)))
+        first = (-msg.first_index) % every  # the block's first sample whose index is divisible by `every`
+        if first < len(msg.samples):  # a strided slice: no boolean mask over a structured array (the costly part)
+            offsets = np.arange(first, len(msg.samples), every, dtype=np.int64)
+            self._kept.append(msg.samples[first::every])
+            self._kept_at.append((msg.first_index + offsets, msg.t0_us + offsets * float(msg.period_us)))
 
     def event(self, msg: Any, host_ns: int) -> None:
         kind = _name(EventKind, msg.kind)
