@@ -196,10 +196,13 @@ static inline void put_i16(uint8_t *p, int16_t v) { put_u16(p, (uint16_t)v); }
 static inline void put_i32(uint8_t *p, int32_t v) { put_u32(p, (uint32_t)v); }
 """,
     "put_f32": """\
+/* A NaN is written as the canonical quiet NaN 0x7FC00000, whatever its payload (definition.toml). */
 static inline void put_f32(uint8_t *p, float v)
 {
-    uint32_t u;
-    memcpy(&u, &v, sizeof u);
+    uint32_t u = 0x7FC00000u;
+    if (v == v) {
+        memcpy(&u, &v, sizeof u);
+    }
     put_u32(p, u);
 }
 """,
@@ -251,11 +254,37 @@ static inline float get_f32(const uint8_t *p)
 }
 """,
     "get_str": """\
-/* Copies n bytes and NUL-terminates (s is a char[n + 1]). */
-static inline void get_str(const uint8_t *p, char *s, size_t n)
+/* The text before the first NUL (s is a char[n + 1], NUL-filled after it); FIN_ERR_LENGTH if it is not UTF-8
+   (definition.toml: the one rule of both codecs). */
+static inline fin_status_t get_str(const uint8_t *p, char *s, size_t n)
 {
-    memcpy(s, p, n);
-    s[n] = '\\0';
+    size_t len = 0;
+    while (len < n && p[len] != 0) {
+        len++;
+    }
+    memset(s, 0, n + 1);
+    memcpy(s, p, len);
+    for (size_t i = 0; i < len;) {
+        uint8_t c = p[i];
+        size_t more = c < 0x80u ? 0u : (c & 0xE0u) == 0xC0u ? 1u : (c & 0xF0u) == 0xE0u ? 2u
+                    : (c & 0xF8u) == 0xF0u ? 3u : 9u;
+        if (more == 9u || i + more >= len) {
+            return FIN_ERR_LENGTH; /* not a lead byte, or the sequence is cut by the NUL or the field's end */
+        }
+        uint32_t cp = more == 0u ? c : more == 1u ? (c & 0x1Fu) : more == 2u ? (c & 0x0Fu) : (c & 0x07u);
+        for (size_t k = 1; k <= more; k++) {
+            if ((p[i + k] & 0xC0u) != 0x80u) {
+                return FIN_ERR_LENGTH;
+            }
+            cp = (cp << 6) | (p[i + k] & 0x3Fu);
+        }
+        static const uint32_t min_cp[4] = {0u, 0x80u, 0x800u, 0x10000u};
+        if (cp < min_cp[more] || cp > 0x10FFFFu || (cp >= 0xD800u && cp <= 0xDFFFu)) {
+            return FIN_ERR_LENGTH; /* overlong, out of range or a surrogate: what Python's decoder refuses */
+        }
+        i += more + 1u;
+    }
+    return FIN_OK;
 }
 """,
 }
@@ -294,7 +323,8 @@ def _get_lines(fields: tuple[Field, ...], base: str, dst: str, indent: str) -> l
     out = []
     for f, off in _offsets(fields):
         if f.is_string:
-            out.append(f"{indent}get_str({base} + {off}u, {dst}{f.name}, {f.size}u);")
+            out += [f"{indent}if (get_str({base} + {off}u, {dst}{f.name}, {f.size}u) != FIN_OK) {{",
+                    f"{indent}    return FIN_ERR_LENGTH;", f"{indent}}}"]
         else:
             out.append(f"{indent}{dst}{f.name} = get_{f.type}({base} + {off}u);")
     return out

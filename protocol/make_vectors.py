@@ -100,9 +100,49 @@ def malformed_vectors() -> list[dict[str, Any]]:
         ("truncated_frame", good[:-3] + good, {"framing": 1}, ["HELLO"],
          "a frame cut short (its end lost) breaks COBS; the next frame survives"),
     ]
-    return [
-        {"name": n, "hex": b.hex(), "errors": e, "frames": f, "note": note} for n, b, e, f, note in cases
+    out = [{"name": n, "hex": b.hex(), "errors": e, "frames": f, "note": note} for n, b, e, f, note in cases]
+    return out + edge_payload_vectors()
+
+
+def _info_with_device_id(raw: bytes) -> bytes:
+    """An INFO payload whose device_id field (str16) holds exactly `raw` (NUL-padded)."""
+    payload = bytearray(m.Info(m.PROTOCOL_MAJOR, m.PROTOCOL_MINOR, "fin-sim", "x", 1000, 1000, 25, 250).encode())
+    start = 2 + 24  # protocol_major, protocol_minor, firmware_build_id str24
+    payload[start:start + 16] = raw.ljust(16, b"\0")
+    return bytes(payload)
+
+
+def _tare_with_bits(bits: int) -> bytes:
+    """A TARE_RESULT payload whose first f32 (offset_x) has these binary32 bits."""
+    payload = bytearray(m.TareResult(1.0, 2.0, 3.0, 500).encode())
+    payload[0:4] = struct.pack("<I", bits)
+    return bytes(payload)
+
+
+def edge_payload_vectors() -> list[dict[str, Any]]:
+    """The one rule for strings and NaN (definition.toml), checked by both codecs: a string is the bytes before its
+    first NUL and must be UTF-8 (else the payload is malformed: a length error); an f32 NaN of any payload decodes as
+    NaN and re-encodes as 0x7FC00000. `reencoded_payload_hex`: the last frame's message, decoded then encoded."""
+    info, tare = m.Info.TYPE, m.TareResult.TYPE
+    canonical = _tare_with_bits(0x7FC00000)
+    cases = [
+        ("string_bytes_after_nul", _raw_frame(info, 0, _info_with_device_id(b"sim\0junk\xff")), {}, ["INFO"],
+         _info_with_device_id(b"sim"), "the text ends at the first NUL: both decoders give 'sim'"),
+        ("string_invalid_utf8", _raw_frame(info, 0, _info_with_device_id(b"sim\xff")), {"length": 1}, [], None,
+         "a string that is not UTF-8 makes the payload malformed"),
+        ("string_cut_utf8", _raw_frame(info, 0, _info_with_device_id(b"abcdefghijklmno\xc3")), {"length": 1}, [],
+         None, "a two-byte UTF-8 sequence cut by the field's end"),
+        ("string_overlong_utf8", _raw_frame(info, 0, _info_with_device_id(b"a\xc0\xafb")), {"length": 1}, [], None,
+         "an overlong encoding of '/' is not UTF-8"),
+        ("string_utf8_ok", _raw_frame(info, 0, _info_with_device_id("flosse-ü-€".encode())), {}, ["INFO"],
+         _info_with_device_id("flosse-ü-€".encode()), "multi-byte UTF-8 is kept byte for byte"),
+        ("f32_signalling_nan", _raw_frame(tare, 0, _tare_with_bits(0x7F800001)), {}, ["TARE_RESULT"], canonical,
+         "a signalling NaN decodes as NaN and re-encodes as the quiet NaN 0x7FC00000"),
+        ("f32_nan_payload", _raw_frame(tare, 0, _tare_with_bits(0xFFC12345)), {}, ["TARE_RESULT"], canonical,
+         "a negative NaN with a payload re-encodes as 0x7FC00000 too"),
     ]
+    return [{"name": n, "hex": b.hex(), "errors": e, "frames": f, "note": note,
+             **({"reencoded_payload_hex": r.hex()} if r is not None else {})} for n, b, e, f, r, note in cases]
 
 
 def main() -> None:

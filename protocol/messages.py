@@ -23,7 +23,12 @@ class PayloadError(ValueError):
     """A payload does not match its message's layout."""
 
 
+_CANONICAL_NAN = float("nan")  # packs as binary32 0x7FC00000
+
+
 def _pack(s: struct.Struct, *values: Any) -> bytes:
+    # f32 NaN: encoded as the canonical quiet NaN 0x7FC00000, whatever its payload was (definition.toml)
+    values = tuple(_CANONICAL_NAN if isinstance(v, float) and v != v else v for v in values)
     try:
         return s.pack(*values)
     except struct.error as exc:
@@ -38,7 +43,12 @@ def _pack_str(value: str, size: int) -> bytes:
 
 
 def _unpack_str(raw: bytes) -> str:
-    return raw.rstrip(b"\0").decode("utf-8", "replace")
+    # the text is the bytes before the first NUL; not UTF-8 makes the payload malformed (definition.toml)
+    text = raw.split(b"\0", 1)[0]
+    try:
+        return text.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise PayloadError(f"string field is not UTF-8 (byte {exc.start})") from None
 
 
 def _scalar(value: Any) -> Any:

@@ -278,6 +278,15 @@ static void test_malformed_vector(void **state)
     assert_int_equal(d.stats.unknown_type, expected_count(errors, "unknown_type"));
     assert_int_equal(d.stats.sequence_gap, expected_count(errors, "sequence_gap"));
     assert_int_equal(type_errors, d.stats.unknown_type);
+    if (cJSON_GetObjectItemCaseSensitive(v, "reencoded_payload_hex") != NULL) { /* the string/NaN rule */
+        bytes_t want = hex_field(v, "reencoded_payload_hex");
+        uint8_t payload[FIN_MAX_PAYLOAD];
+        size_t len = 0;
+        assert_true(delivered > 0);
+        assert_int_equal(fin_msg_encode(&msg, payload, sizeof payload, &len), FIN_OK);
+        assert_bytes_equal(payload, len, &want, "decoded then re-encoded payload");
+        free(want.data);
+    }
     free(in.data);
 }
 

@@ -49,6 +49,8 @@ def test_malformed_vectors_give_their_errors(malformed_vectors):
             expected = {k: v["errors"].get(k, 0) for k in ERROR_KINDS}
             assert dict(dec.errors) == expected, (v["name"], step)
             assert [f.name for f in frames] == v["frames"], (v["name"], step)
+            if "reencoded_payload_hex" in v:  # the string/NaN rule (definition.toml): decode, then encode
+                assert frames[-1].message.encode().hex() == v["reencoded_payload_hex"], v["name"]
 
 
 def test_concatenated_vectors_with_garbage_all_decode_in_order(valid_vectors):
