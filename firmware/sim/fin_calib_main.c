@@ -180,6 +180,7 @@ int main(int argc, char **argv)
     fin_calib_opts_t o = {10, 3, 7, (double)fin_calib_control_period_us(&cfg) * 1e-6, 0.2};
     int n = a.n_custom ? a.n_custom : (a.n_index ? a.n_index : (a.limit ? a.limit : N_GAITS));
     clock_t c0 = clock();
+    double sim_s = 0.0; /* simulated seconds, tare included */
     for (int dir = 0; dir <= a.backward; dir++) {
         for (int k = 0; k < n; k++) {
             int i = a.n_custom ? -1 : (a.n_index ? a.index[k] : k);
@@ -199,6 +200,7 @@ int main(int argc, char **argv)
                 remove(tmp);
                 return 1;
             }
+            sim_s += plant.time_s;
             write_row(f, mat.name, a.seed, i, &g, &r);
         }
     }
@@ -206,7 +208,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "fin-calib: %s: cannot write (%s)\n", a.out, strerror(errno));
         return 1;
     }
-    fprintf(stderr, "fin-calib: %s: %d gaits in %.2f s CPU -> %s\n", mat.name, n * (1 + a.backward),
-            (double)(clock() - c0) / CLOCKS_PER_SEC, a.out);
+    double cpu_s = (double)(clock() - c0) / CLOCKS_PER_SEC;
+    fprintf(stderr, "fin-calib: %s: %d gaits in %.2f s CPU (%.0f s simulated, %.0fx real time) -> %s\n", mat.name,
+            n * (1 + a.backward), cpu_s, sim_s, cpu_s > 0.0 ? sim_s / cpu_s : 0.0, a.out);
     return 0;
 }
