@@ -14,6 +14,7 @@ for material in rigid pdms-1-10 pdms-1-20; do
     rm -rf "$out"
     mkdir -p "$here/$material"
     "$python" -m bench run "$tmp/$material-$campaign.toml" --out "$out" --yes 2>/dev/null
+    rm -f "$out/finbench.log" "$out/.finbench.lock"  # this machine's run log and lock: not part of the sample
   done
 done
 du -sh "$here"

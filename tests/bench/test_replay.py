@@ -18,7 +18,7 @@ from domain.recording.reader import read_recording
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "recordings"
 CAMPAIGNS = sorted(p.parent for p in SAMPLES.glob("*/*/journal.jsonl"))
-BUDGET_BYTES = 6 * 1024 * 1024  #: recordings/README.md
+BUDGET_BYTES = int(7.5 * 1024 * 1024)  #: recordings/README.md (6 MiB before format 2 added /fin/calibrated)
 
 
 def finbench(*args: str, cwd: Path = ROOT, timeout: float = 300) -> subprocess.CompletedProcess[str]:
