@@ -102,7 +102,7 @@ class GaitRecorder:
         self._clock: tuple[list[int], list[float]] = ([], [])  #: (host ns, device us) of each SAMPLES block
         self._calibrated_hz = calibrated_hz
         self._every, self._period_us = 0, 0.0  #: the newest block's decimation and sample period
-        self._kept: list[np.ndarray] = []  #: the kept samples (SAMPLE_DTYPE rows) with their index and time
+        self._kept: list[bytes] = []  #: the kept samples (SAMPLE_DTYPE rows as bytes) with their index and time
         self._kept_at: list[tuple[np.ndarray, np.ndarray]] = []
         self._tare: dict[str, Any] | None = None
         if timeline is not None:
@@ -223,7 +223,7 @@ class GaitRecorder:
         first = (-msg.first_index) % every  # the block's first sample whose index is divisible by `every`
         if first < len(msg.samples):  # a strided slice: no boolean mask over a structured array (the costly part)
             offsets = np.arange(first, len(msg.samples), every, dtype=np.int64)
-            self._kept.append(msg.samples[first::every])
+            self._kept.append(msg.samples[first::every].tobytes())  # bytes: concatenating structured arrays is slow
             self._kept_at.append((msg.first_index + offsets, msg.t0_us + offsets * float(msg.period_us)))
 
     def event(self, msg: Any, host_ns: int) -> None:
@@ -275,7 +275,7 @@ class GaitRecorder:
         """/fin/calibrated from the kept samples, with the gait's tare (written once the tare is known)."""
         if not self._kept or self._timeline is None:
             return
-        rows = np.concatenate(self._kept)
+        rows = np.frombuffer(b"".join(self._kept), SAMPLE_DTYPE)
         index = np.concatenate([i for i, _ in self._kept_at])
         t_us = np.concatenate([t for _, t in self._kept_at])
         order = np.argsort(index, kind="stable")
