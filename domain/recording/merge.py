@@ -103,7 +103,7 @@ def is_merged(path: str | Path) -> bool:
     try:
         with open(path, "rb") as fh:
             summary = make_reader(fh).get_summary()
-    except (OSError, ValueError, EOFError, Exception):  # noqa: BLE001 - any unreadable file is simply not merged
+    except Exception:  # any file mcap cannot read is simply not a merged one (read_recording then says why)
         return False
     return summary is not None and any(m.name == MERGE_METADATA for m in summary.metadata_indexes)
 

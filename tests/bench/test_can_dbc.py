@@ -10,6 +10,7 @@ from pathlib import Path
 import cantools
 import cobs.cobs as cobs
 import numpy as np
+from mcap.reader import make_reader
 
 from bench.transport.can_sim import FinBus
 from domain.channels import BY_FIELD
@@ -110,3 +111,11 @@ def test_the_dbc_decodes_recorded_frames_as_finbench_does(tmp_path: Path) -> Non
     ch = BY_FIELD["load_x"]
     assert scaled[name] == np.float64((int(frame.message.samples[i]["load_x"]) - ch.zero_counts) * ch.per_count)
     assert db.get_message_by_name("STATUS_Q0_S0").get_signal_by_name("state").choices[2] == "RUNNING"
+    # the frames sit on the recording's device timeline too (placed by their host receive time)
+    with open(recording, "rb") as fh:
+        rows = [(c.topic, m.log_time) for _, c, m in make_reader(fh).iter_messages()]
+    samples = [t for topic, t in rows if topic == "/fin/samples"]
+    frames = [t for topic, t in rows if topic == "/can/frames"]
+    period_ns = 1e9 / 200
+    assert frames and min(samples) - 1e9 <= min(frames) and max(frames) <= max(samples) + 20 * period_ns
+    assert max(frames) - min(frames) > 0.5 * (max(samples) - min(samples))  # spread over the gait, not bunched
