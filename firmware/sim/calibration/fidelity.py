@@ -3,6 +3,7 @@
     python firmware/sim/calibration/fidelity.py              # build fin-calib, run 864 gaits x 2 per fin, rewrite
     python firmware/sim/calibration/fidelity.py --print      # print the table, leave the README alone
     python firmware/sim/calibration/fidelity.py --csv-dir D  # reduce existing fin-calib CSVs (D/<material>.csv)
+    python firmware/sim/calibration/fidelity.py --set k3d=0.7 --set ...   # a candidate plant's table (printed only)
     make -C firmware fidelity                                # the same as the first line
 
 fin-calib is the plant without the bench (the device's controller, no pty, no recorder), seed 1, every gait of the
@@ -33,20 +34,24 @@ PAPER_POWER_TOP = 9.3                                                   # W, pap
 DESIGN_HINGE_HZ = {"pdms-1-10": 4.0, "pdms-1-20": 2.5}                  # DESIGN.md 4
 THRUST_TOL, POWER_TOL, HINGE_TOL = 0.15, 0.10, 0.30                     # relative tolerances (test_trends.py)
 LEAN_N = 0.02  # N: a mean forward-backward thrust difference above this is a fore-aft asymmetry, not noise
+BACKWARD_N = -0.3  # N: each fin's backward gaits must reach below this (test_calibration.py, backward gaits)
 HEADLINE = ("headline power saving ((0.8, 0, 0.2) vs (1, 0, 0), bench)", "4.2 -> 1.5 W (64 %)",
             "2.84 -> 2.05 / 2.17 -> 1.47 / 2.09 -> 1.38 W (28 / 32 / 34 %): copied from docs/inverse.md "
             "(needs trained models; not rerun by this script)", "half")
 Row = dict[str, float | str]
 
 
-def run_calib(out: Path, materials: tuple[str, ...] = MATERIALS, limit: int | None = None) -> None:
-    """Builds fin-calib and runs each material (forward + backward twins) into out/<material>.csv, in parallel."""
+def run_calib(out: Path, materials: tuple[str, ...] = MATERIALS, limit: int | None = None,
+              sets: tuple[str, ...] = ()) -> None:
+    """Builds fin-calib and runs each material (forward + backward twins) into out/<material>.csv, in parallel;
+    `sets` are fin-calib --set overrides (key=value) for every material."""
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "build/fin-calib"], check=True)
     out.mkdir(parents=True, exist_ok=True)
     procs = []
     for m in materials:
         cmd = [str(FIN_CALIB), "--material", str(SIM / "materials" / f"{m}.toml"), "--seed", "1", "--backward",
                "-o", str(out / f"{m}.csv")] + (["--limit", str(limit)] if limit else [])
+        cmd += [a for kv in sets for a in ("--set", kv)]
         procs.append((m, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)))
     for m, p in procs:
         _, err = p.communicate()
@@ -54,10 +59,11 @@ def run_calib(out: Path, materials: tuple[str, ...] = MATERIALS, limit: int | No
             raise SystemExit(f"fidelity: fin-calib failed for {m}: {err.strip()}")
 
 
-def hinge_hz(material: str) -> float:
+def hinge_hz(material: str, sets: tuple[str, ...] = ()) -> float:
     """The hinge's natural frequency in water as the plant computes it (fin-calib --hinge-hz; 0 when rigid)."""
-    out = subprocess.run([str(FIN_CALIB), "--material", str(SIM / "materials" / f"{material}.toml"), "--hinge-hz"],
-                         check=True, capture_output=True, text=True).stdout
+    cmd = [str(FIN_CALIB), "--material", str(SIM / "materials" / f"{material}.toml"), "--hinge-hz"]
+    out = subprocess.run(cmd + [a for kv in sets for a in ("--set", kv)], check=True, capture_output=True,
+                         text=True).stdout
     return float(out.split()[-1])
 
 
@@ -126,7 +132,8 @@ def table(data: dict[str, list[Row]], hinge: dict[str, float]) -> list[tuple[str
     rows.append(("power range; max per fin", f"0-{PAPER_POWER_TOP} W; rigid 7.6, flexible 7.1 W",
                  f"{lo:.2f}-{hi:.2f} W; max " + " / ".join(f"{pmax[m]:.2f}" for m in ms)
                  + " W; mean " + " / ".join(f"{_mean(pw[m]):.2f}" for m in ms) + " W",
-                 "holds" if near and inside else (f"top end {short:.0%} short" if short > 0 else "misses")))
+                 "holds" if near and inside else (f"top end {short:.0%} short" if short > 0 and inside
+                                                  else f"misses (max {hi:.2f} W)")))
     pmean = {m: _mean([float(r["power_mean_w"]) for r in _fwd(data[m])]) for m in ms}
     ok = pmean["rigid"] > max(pmean["pdms-1-10"], pmean["pdms-1-20"])
     rows.append(("rigid the most power-hungry (mean over the forward table)", "yes (7.6 vs 7.1 W)",
@@ -150,8 +157,10 @@ def table(data: dict[str, list[Row]], hinge: dict[str, float]) -> list[tuple[str
                  "min " + " / ".join(f"{bmin[m]:.2f}" for m in ms) + " N; T_fwd + T_bwd over the twins: mean "
                  + " / ".join(f"{lean[m][0]:+.3f}" for m in ms) + " N, largest "
                  + " / ".join(f"{lean[m][1]:.3f}" for m in ms) + " N",
-                 "holds (negative); " + ("asymmetric" if max(abs(v[0]) for v in lean.values()) > LEAN_N
-                                         else "mirrored (no fore-aft asymmetry)")))
+                 ("holds (negative)" if all(v < BACKWARD_N for v in bmin.values()) else
+                  "misses: " + ", ".join(m for m in ms if bmin[m] >= BACKWARD_N) + f" not below {BACKWARD_N} N")
+                 + "; " + ("asymmetric" if max(abs(v[0]) for v in lean.values()) > LEAN_N
+                           else "mirrored (no fore-aft asymmetry)")))
     flex = [m for m in ms if m in DESIGN_HINGE_HZ]
     ok = all(abs(hinge[m] - DESIGN_HINGE_HZ[m]) <= HINGE_TOL * DESIGN_HINGE_HZ[m] for m in flex)
     rows.append(("hinge natural frequency in water", "(DESIGN: ~" + " / ~".join(f"{DESIGN_HINGE_HZ[m]:g}" for m in flex)
@@ -184,20 +193,23 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--csv-dir", type=Path, help="reduce existing fin-calib CSVs instead of running fin-calib")
     ap.add_argument("--print", dest="print_only", action="store_true", help="print the table; README untouched")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="fin-calib material override for every fin (a candidate plant); implies --print")
     a = ap.parse_args(argv)
+    sets = tuple(a.sets)
     with tempfile.TemporaryDirectory() as tmp:
         d = a.csv_dir or Path(tmp)
         if a.csv_dir is None:
-            run_calib(d)
+            run_calib(d, sets=sets)
         missing = [m for m in MATERIALS if not (d / f"{m}.csv").is_file()]
         if missing:
             print(f"fidelity: {d / (missing[0] + '.csv')} missing: run without --csv-dir", file=sys.stderr)
             return 2
         subprocess.run(["make", "-s", "-C", str(FIRMWARE), "build/fin-calib"], check=True)
         data = {m: read_rows(d / f"{m}.csv") for m in MATERIALS}
-    text = markdown(table(data, {m: hinge_hz(m) for m in MATERIALS}))
+    text = markdown(table(data, {m: hinge_hz(m, sets) for m in MATERIALS}))
     print(text)
-    if not a.print_only:
+    if not a.print_only and not sets:
         write_readme(text)
     return 0
 
