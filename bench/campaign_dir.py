@@ -480,7 +480,8 @@ def _note(ui: UI, line: str) -> None:
 def _planned(runner: Runner, c: cp.Campaign, out_dir: Path) -> pn.PlannedSteps:
     """An adaptive campaign's steps: its planner (imported by name) asked after each gait (bench.planner)."""
     steps = cp.plan(c)
-    return pn.PlannedSteps(pn.load_planner(c, steps), steps, runner.journal, runner.state, out_dir, runner.idle)
+    return pn.PlannedSteps(None, steps, runner.journal, runner.state, out_dir, runner.idle,
+                           make=lambda: pn.load_planner(c, steps))
 
 
 def _run(runner: Runner, steps: list[cp.GaitStep] | pn.PlannedSteps, failure: BaseException | None, journal: jn.Journal,

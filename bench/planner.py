@@ -123,12 +123,13 @@ class PlannedSteps:
     with the sequence an uninterrupted one chooses.
     """
 
-    planner: Planner
+    planner: Planner | None  #: None: made by `make` on first use, inside `idle` (its imports take seconds)
     steps: list[GaitStep]
     journal: jn.Journal
     state: jn.JournalState
     out_dir: Path
     idle: Callable[[Callable[[], Any]], Any] = field(default=lambda work: work())
+    make: Callable[[], Planner] | None = None
     stopped: Stop | None = None
 
     def __post_init__(self) -> None:
@@ -139,6 +140,13 @@ class PlannedSteps:
         budget = int(self.state.header.get("budget_gaits", 0))
         return max(0, budget - len(plan_records(self.state, "measured")))
 
+    @property
+    def live(self) -> Planner:
+        if self.planner is None:
+            assert self.make is not None
+            self.planner = self.make()
+        return self.planner
+
     def restore(self) -> GaitStep | None:
         """Rebuild the planner from the journal; the decided gait to (re-)run first, if its gait is not done."""
         decisions = plan_records(self.state, "decision")
@@ -148,7 +156,7 @@ class PlannedSteps:
             if d["gait_id"] not in measured and entry is not None and entry.state == "done":
                 measured[d["gait_id"]] = self._measured(d["order"], self.by_id[d["gait_id"]], entry)
         ordered = sorted(measured.values(), key=lambda r: r["order"])
-        self.planner.restore(ordered, decisions[-1]["state"] if decisions else {})
+        self.live.restore(ordered, decisions[-1]["state"] if decisions else {})
         if decisions and decisions[-1]["gait_id"] not in measured:
             step = self.by_id[decisions[-1]["gait_id"]]
             if step.gait_id not in self.state.gaits:  # killed between the decision and its gait entry
@@ -163,7 +171,7 @@ class PlannedSteps:
 
     def _measured(self, order: int, step: GaitStep, entry: jn.GaitEntry) -> dict[str, Any]:
         recording = self.out_dir / entry.file if entry.state == "done" else None
-        fields = self.planner.tell(step, recording, entry.reason)
+        fields = self.live.tell(step, recording, entry.reason)
         record = {"type": "plan", "event": "measured", "order": order, "gait_id": step.gait_id,
                   "index": step.index, **fields}
         self.journal.append(record)
@@ -171,13 +179,13 @@ class PlannedSteps:
         return record
 
     def __iter__(self) -> Iterator[GaitStep]:
-        pending = self.restore()
+        pending = self.idle(self.restore)  # the device rests meanwhile, its link serviced (Runner.idle)
         order = len(plan_records(self.state, "decision"))
         if pending is not None:
             yield from self._run(pending, order)
         while True:
             t0 = time.perf_counter()
-            decision = self.idle(self.planner.ask)
+            decision = self.idle(self.live.ask)
             if isinstance(decision, Stop):
                 self.stopped = decision
                 measured = len(plan_records(self.state, "measured"))

@@ -55,7 +55,9 @@ class Surrogate:
         self.integ = integ
         self.pos = {s.gait_id: i for i, s in enumerate(candidates)}
         self.budget = budget_gaits(c, len(candidates))
-        self.gait_s = np.array([estimate(c, [s]).device_s for s in candidates])
+        first = {s.gait.frequency_hz: s for s in reversed(candidates)}  # the estimate differs by frequency only
+        per_f = {f: estimate(c, [s]).device_s for f, s in first.items()}
+        self.gait_s = np.array([per_f[s.gait.frequency_hz] for s in candidates])
         self.measured: list[tuple[int, dict[str, float]]] = []
         self.failed: list[int] = []
         self.theta: dict[str, list[float]] = {}
@@ -207,7 +209,9 @@ class AdaptivePlanner(Surrogate):
         z = np.column_stack([self.x, self.d])
         if not used:
             return int(np.random.Generator(np.random.PCG64(self.c.plan_seed)).integers(len(self.cands)))
-        dist = np.min(((z[:, None, :] - z[None, used, :]) ** 2).sum(-1), axis=1)
+        dist = np.full(len(z), np.inf)
+        for u in used:  # one chosen gait at a time: memory O(candidates) for the dense grid too
+            dist = np.minimum(dist, ((z - z[u]) ** 2).sum(1))
         dist[used] = -1.0
         return int(np.argmax(dist))
 
@@ -225,7 +229,11 @@ class AdaptivePlanner(Surrogate):
             return self.seed_point(), "seed", math.nan
         scored = avail
         if len(avail) > MAX_SCORED:  # the dense grid: score the most uncertain candidates
-            var = sum(gp.predict(self.x[avail], self.d[avail])[1] / gp.sd ** 2 for gp in gps.values())
+            var = np.zeros(len(avail))
+            for i in range(0, len(avail), 20_000):  # in chunks: (chunk x measured) kernels
+                part = avail[i:i + 20_000]
+                var[i:i + len(part)] = sum(gp.predict(self.x[part], self.d[part])[1] / gp.sd ** 2
+                                           for gp in gps.values())
             scored = avail[np.sort(np.argsort(-var, kind="stable")[:MAX_SCORED])]
         score = self.acquisition(gps, scored)
         best = int(np.argmax(score))
