@@ -19,7 +19,7 @@ from report import FIGURES_FILE, format_table  # noqa: E402
 #: ci: the bounded run `make reliability-ci` does; full: `make reliability` (longer fuzz, hours-long soak)
 PROFILE = os.environ.get("FINBENCH_RELIABILITY", "ci")
 FIGURES: dict[str, Any] = {"profile": PROFILE, "faults": [], "kill": {}, "fuzz": [], "bad_inputs": {}, "soak": {},
-                           "integrity": {}}
+                           "integrity": {}, "bad_inputs_issue20": {}}
 
 
 def _asked_for(config: pytest.Config) -> bool:
@@ -53,7 +53,8 @@ def figures() -> dict[str, Any]:
 
 def pytest_terminal_summary(terminalreporter: Any) -> None:
     """Prints the reliability table (and writes it as JSON beside report.py) when this suite ran."""
-    if not any(FIGURES[k] for k in ("faults", "kill", "fuzz", "bad_inputs", "soak", "integrity")):
+    if not any(FIGURES[k] for k in ("faults", "kill", "fuzz", "bad_inputs", "soak", "integrity",
+                                             "bad_inputs_issue20")):
         return
     FIGURES["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     out = Path(os.environ.get("FINBENCH_RELIABILITY_FIGURES", FIGURES_FILE))

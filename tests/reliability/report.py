@@ -41,6 +41,12 @@ def format_table(fig: dict[str, Any]) -> str:
         lines += ["", _row(["bad inputs tried", "commands", "one-line error + non-zero exit", "outputs untouched"]),
                   _row(["---"] * 4),
                   _row([str(bad["tried"]), str(bad["commands"]), str(bad["ok"]), str(bad["untouched"])])]
+    bad20 = fig.get("bad_inputs_issue20") or {}
+    if bad20:
+        lines += ["", _row(["issue-20 bad inputs", "commands", "categories", "tracebacks", "accepted",
+                            "mixed or overwritten"]), _row(["---"] * 6),
+                  _row([str(bad20[k]) for k in ("tried", "commands", "categories", "tracebacks", "accepted",
+                                                "mixed_or_overwritten")])]
     integrity = fig.get("integrity") or {}
     if integrity.get("flips"):
         lines += ["", _row(["single-bit flips in", "flips", "detected (one line)", "read back identical", "silent",
