@@ -54,8 +54,14 @@ from domain.tables import LOWER, UPPER  # noqa: E402
 
 FINS = ("rigid", "pdms-1-10", "pdms-1-20")
 DOC = ROOT / "docs" / "campaign.md"
-PNG = ROOT / "docs" / "campaign_adaptive.png"
-BEGIN, END = "<!-- bench_adaptive:begin -->", "<!-- bench_adaptive:end -->"
+
+def png_path(family: str) -> Path:
+    return ROOT / "docs" / f"campaign_adaptive_{family}.png"
+
+
+def markers(family: str) -> tuple[str, str]:
+    return f"<!-- bench_adaptive:{family}:begin -->", f"<!-- bench_adaptive:{family}:end -->"
+
 EVAL_SEED = 20260417
 #: learning-curve points as fractions of the candidate table (adaptive stops at the acceptance's 25 %)
 ADAPTIVE_POINTS = (1 / 16, 1 / 8, 3 / 16, 1 / 4)
@@ -266,7 +272,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fins", default=",".join(FINS))
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--family", default="dnn")
+    ap.add_argument("--family", default="dnn", help="a model family, or gp: the planner's surrogate as the model")
     ap.add_argument("--max-epochs", type=int, default=None, help="cap the family's epochs (default: its own)")
     ap.add_argument("--eval", type=int, default=500, help="evaluation gaits")
     ap.add_argument("--seed-gaits", type=int, default=24)
@@ -309,7 +315,13 @@ def main() -> None:
         steps = candidates(cp.plan(c))
         for seed in range(args.seeds):
             t0 = time.perf_counter()
-            order, times, chosen = adaptive_sequence(c, table, budget, seed, args.seed_gaits)
+            seq_cache = args.cache / fin / f"adaptive_seed{seed}_{budget}_{args.seed_gaits}.json"
+            if seq_cache.exists() and not args.short:
+                order, times = json.loads(seq_cache.read_text())
+                chosen = [steps[i] for i in order]
+            else:
+                order, times, chosen = adaptive_sequence(c, table, budget, seed, args.seed_gaits)
+                seq_cache.write_text(json.dumps([order, times]))
             times_fin += times
             full_s, chosen_s = tank_time(fin, steps, chosen)
             saved.append((full_s, chosen_s))
@@ -319,8 +331,9 @@ def main() -> None:
             for name, seq, points in (("adaptive", order, a_points), ("random", r_order, r_points),
                                       ("full", list(range(n_table)), [n_table])):
                 for n in points:
-                    t, p = score(fin, table.iloc[seq[:n]], evaluation, args.family, seed, args.max_epochs)
                     gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
+                    t, p = (gt, gp) if args.family == "gp" else score(fin, table.iloc[seq[:n]], evaluation,
+                                                                      args.family, seed, args.max_epochs)
                     rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p,
                                  "gp_thrust_mae_n": gt, "gp_power_mae_w": gp})
                     print(f"    {name:8} n={n:4d}  {args.family}: thrust MAE {t:.4f} N  power MAE {p:.4f} W;  "
@@ -336,7 +349,7 @@ def main() -> None:
     print_summary(summary)
     print(f"total {time.perf_counter() - t_start:.0f} s; load average {os.getloadavg()[0]:.2f}")
     if args.write_docs:
-        plot(results, PNG)
+        plot(results, png_path(args.family))
         write_doc(summary, args)
 
 
@@ -414,9 +427,11 @@ def plot(results: dict[str, dict], path: Path) -> None:
 
 
 def write_doc(s: dict, args: argparse.Namespace) -> None:
-    lines = [BEGIN, "", f"Measured by `python tests/benchmarks/bench_adaptive.py --write-docs` ({args.seeds} seeds, "
-             f"family `{args.family}`, {args.eval} evaluation gaits; load average {os.getloadavg()[0]:.1f} on a shared "
-             "2-core machine). Medians over seeds; MAE on the evaluation set; `random reaches` is the gaits at which "
+    begin, end = markers(args.family)
+    lines = [begin, "", f"Measured by `python tests/benchmarks/bench_adaptive.py --family {args.family} --fins "
+             f"{args.fins} --write-docs` ({args.seeds} seeds, family `{args.family}`, {args.eval} evaluation gaits; "
+             f"load average {os.getloadavg()[0]:.1f} on a shared 2-core machine). Medians over seeds; MAE on the "
+             "evaluation set; `random reaches` is the gaits at which "
              "random's median curve first reaches adaptive's error at the budget (linear between curve points; the "
              "full table closes each curve). Tank time: bench.estimate with the default template's settings.", "",
              "| fin | full table: thrust / power MAE | adaptive at 25 %: thrust / power MAE | ratio to full | "
@@ -431,11 +446,11 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
                      f"{duration(f['adaptive_tank_s'])} ({duration(f['full_tank_s'] - f['adaptive_tank_s'])}) |")
     lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one core): p95 "
               f"{s['acquisition_p95_s']:.3f} s, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps.", "",
-              "![learning curves](campaign_adaptive.png)", "", END]
+              f"![learning curves, {args.family}]({png_path(args.family).name})", "", end]
     text = DOC.read_text()
     block = "\n".join(lines)
-    if BEGIN in text and END in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
+    if begin in text and end in text:
+        text = text[:text.index(begin)] + block + text[text.index(end) + len(end):]
     else:
         text = text.rstrip("\n") + "\n\n" + block + "\n"
     DOC.write_text(text)
