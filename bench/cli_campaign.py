@@ -62,7 +62,7 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
     from bench import campaign_dir
     from bench.calibration import CalibrationError
     from bench.device import DeviceError
-    from bench.estimate import estimate
+    from bench.estimate import duration, estimate
     from bench.transport import DeviceUrl, TransportError, check_url
 
     ui = _WarningsUI()
@@ -91,6 +91,18 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
     click.echo(f"calibration: {where or 'nominal scaling'}; device {url}"
                + (f": {board}" if board else " (not connected: give --device to check the calibration's board)"))
     click.echo(estimate(config, steps, url).line())
+    from bench import planner as pn
+
+    if pn.adaptive(config):  # the planner measures a budget of these; its tank time scales with the gaits chosen
+        cands = pn.candidates(steps)
+        budget = pn.budget_gaits(config, len(cands))
+        full = estimate(config, cands, url).device_s
+        click.echo(f"plan {config.plan_strategy}: up to {budget} of the {len(cands)} candidate gaits (about "
+                   f"{duration(full * budget / max(len(cands), 1))} of tank time at the mean gait"
+                   + (f"; budget {config.plan_budget_hours:g} h" if config.plan_budget_hours else "")
+                   + (f"; or until the estimated error is within thrust {config.plan_target_thrust_n:g} N / power "
+                      f"{config.plan_target_power_w:g} W" if config.plan_target_thrust_n or config.plan_target_power_w
+                      else "") + ")")
 
 
 def _board(url, calibration, accept: bool, ui: _WarningsUI) -> str:  # type: ignore[no-untyped-def]

@@ -208,3 +208,14 @@ def test_resume_from_each_crash_point_between_the_planner_records(tmp_path: Path
     if cut == "done":  # the finished gait's measurement, taken from its file on resume, is the one the run took
         assert plan_records(state, "measured")[5]["values"] == original[6]
     _check_replay(out)
+
+
+def test_campaign_check_states_the_plan_and_bad_plan_keys_get_one_line(tmp_path: Path) -> None:
+    r = finbench("campaign", "check", str(_campaign(tmp_path)), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "plan adaptive: up to 10 of the 72 candidate gaits" in r.stdout
+    bad = _campaign(tmp_path, extra='strategy = "clever"', name="bad.toml")
+    bad.write_text(bad.read_text().replace('strategy = "adaptive"\n', ""))
+    r = finbench("campaign", "check", str(bad), cwd=tmp_path)
+    assert r.returncode == 1 and "key 'plan.strategy'" in r.stderr and "table, adaptive, random" in r.stderr
+    assert "Traceback" not in r.stderr
