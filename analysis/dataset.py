@@ -101,6 +101,14 @@ def _one(args: tuple[str, Settings, bool]) -> tuple[str, list[GaitRows] | None, 
         return path, None, str(exc).splitlines()[0], 0
 
 
+def idle_cores() -> int:
+    """The default extraction processes: the cores not already busy (cpu count less the 1-minute load average,
+    at least 1). Measured (issue 22, tests/benchmarks/bench_ratios.py): with the cores taken by other work, a
+    second process only adds its start-up and the pickling of its rows (~15 % more CPU) and finishes later."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, round(cores - os.getloadavg()[0])))
+
+
 def extract_all(
     paths: list[Path],
     settings: Settings | None = None,
@@ -113,7 +121,7 @@ def extract_all(
     report = ExtractReport()
     rows: list[GaitRows] = []
     jobs = [(str(p), settings, recover) for p in paths]
-    workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
+    workers = workers or min(len(jobs), idle_cores()) or 1
     if workers == 1:
         results: Iterable = map(_one, jobs)
         pool = None

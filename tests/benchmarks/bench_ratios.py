@@ -13,7 +13,7 @@ alternating rounds, does not (much). Rows (ratio = project / baseline; for the r
 - replay timing error p99 at speed 1 (the real runner against replay://) against a bare sleep-to-deadline loop over
   the same deadlines (acceptance: project <= 1.5x the bare loop's) and the drift over the run.
 
-Usage: bench_ratios.py [--quick] [--only ROW,...] [--keep DIR]
+Usage: bench_ratios.py [--quick] [--only ROW,...] [--keep DIR] [--campaign DIR] [--replay-minutes M]
   --quick: a 48-gait campaign, a 30-second replay, fewer rounds (under 3 minutes);
   default: the paper-size 864-gait campaign (its recordings are the extraction row's data), a 10-minute replay.
 One torch thread. Prints every figure and the load average before and after each row; asserts nothing.
@@ -167,13 +167,12 @@ def bare_decode(paths: list[Path], topics: list[str] | None) -> int:
 
 
 def extraction_rows(campaign: Path, quick: bool) -> None:
-    from analysis.dataset import extract_all, find_recordings
+    from analysis.dataset import extract_all, find_recordings, idle_cores
     from domain.recording.reader import TOPICS
 
     paths = find_recordings([campaign])
     rounds = 3 if quick else 2
-    default_workers = None
-    res: dict[str, list[float]] = {"bare_all": [], "bare_topics": [], "project_1": [], "project_default": []}
+    res: dict[str, list[float]] = {"bare_all": [], "bare_topics": [], "project_1": [], "project_2": []}
     samples = 0
     for _ in range(rounds):
         for key in res:
@@ -183,7 +182,7 @@ def extraction_rows(campaign: Path, quick: bool) -> None:
             elif key == "bare_topics":
                 samples = bare_decode(paths, list(TOPICS))
             else:
-                workers = 1 if key == "project_1" else default_workers
+                workers = 1 if key == "project_1" else 2
                 _, report = extract_all(paths, workers=workers)
                 samples = report.samples
             res[key].append(samples / (time.perf_counter() - t0))
@@ -193,9 +192,9 @@ def extraction_rows(campaign: Path, quick: bool) -> None:
     row("extraction, 1 worker", f"{m['project_1']:.2f} M samples/s",
         f"mcap read + decode every message {m['bare_all']:.2f} M/s", f"{m['project_1'] / m['bare_all']:.2f}",
         ">= 1.0")
-    row(f"extraction, default workers ({os.cpu_count()} cores)", f"{m['project_default']:.2f} M samples/s",
-        f"mcap read + decode every message {m['bare_all']:.2f} M/s", f"{m['project_default'] / m['bare_all']:.2f}",
-        ">= 1.0 (stretch 10 M/s)")
+    row(f"extraction, 2 workers ({os.cpu_count()} cores; the default now: {idle_cores()})",
+        f"{m['project_2']:.2f} M samples/s", f"mcap read + decode every message {m['bare_all']:.2f} M/s",
+        f"{m['project_2'] / m['bare_all']:.2f}", ">= 1.0 (stretch 10 M/s)")
     row("extraction, 1 worker, vs decoding only its topics", f"{m['project_1']:.2f} M samples/s",
         f"mcap decode of the extraction topics {m['bare_topics']:.2f} M/s",
         f"{m['project_1'] / m['bare_topics']:.2f}", "(stricter; informative)")
@@ -324,6 +323,8 @@ def main() -> None:
     ap.add_argument("--only", default="campaign,extraction,models,replay", help="rows to run, comma-separated")
     ap.add_argument("--replay-minutes", type=float, default=None, help="default 0.5 (--quick) or 10")
     ap.add_argument("--keep", type=Path, help="work here (kept) instead of a temporary directory")
+    ap.add_argument("--campaign", type=Path, help="extract this campaign directory (default: the one recorded by "
+                    "the campaign row)")
     a = ap.parse_args()
     only = set(a.only.split(","))
     tmp = None if a.keep else tempfile.TemporaryDirectory()
@@ -331,8 +332,8 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     print(f"bench_ratios {'--quick' if a.quick else '(full)'} on {os.cpu_count()} CPUs; {load()}", flush=True)
-    campaign = None
-    if "campaign" in only or "extraction" in only:
+    campaign = a.campaign
+    if "campaign" in only or ("extraction" in only and campaign is None):
         print("== campaign", flush=True)
         campaign = campaign_rows(work, a.quick)
     if "extraction" in only and campaign is not None:
