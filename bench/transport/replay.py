@@ -10,6 +10,7 @@ from read() after `stall_s` seconds of waiting with everything delivered. docs/r
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +23,14 @@ from bench.transport.url import DeviceUrl
 REPLAY_OPTIONS = ("speed", "stall_s")
 NEUTRAL_OPTIONS = frozenset(REPLAY_OPTIONS)  #: pacing only: the recording's data is the same at any speed
 SPIN_S = 0.0005  #: the last half millisecond before a deadline is waited out by yielding, not sleeping
+#: with the real-time class the sleep itself wakes on time (no timer slack, no queueing behind other jobs): only the
+#: last 0.1 ms is spun, so the spin costs at most a tenth of a core at 1,000 chunks/s
+SPIN_RT_S = 0.0001
+RT_PRIORITY = 1  #: SCHED_FIFO priority of the replay's reading thread (the lowest: above every normal process)
+#: the real-time class only up to this speed: faster replays keep the host busy, and a busy real-time thread would
+#: starve every other process on its core
+RT_MAX_SPEED = 1.0
+RT_ENV = "FINBENCH_REPLAY_RT"  #: "0" keeps the normal scheduling class
 STALL_S = 3.0  #: wall seconds the stream may wait for a host command once the host has everything before it
 
 
@@ -75,6 +84,28 @@ class ReplayLink(Link):
         self._current = b""
         self._stalled_since: float | None = None
         self._closed = False
+        self._spin_s = SPIN_S
+        self._restore: tuple[int, os.sched_param] | None = None
+        if mock.speed is not None and mock.speed <= RT_MAX_SPEED and os.environ.get(RT_ENV, "1") != "0":
+            self._real_time()
+
+    def _real_time(self) -> None:
+        """The calling (reading) thread into SCHED_FIFO where the system permits it (root or CAP_SYS_NICE, an
+        RLIMIT_RTPRIO); otherwise the normal class with the longer spin. close() restores the previous class."""
+        if not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            before = (os.sched_getscheduler(0), os.sched_getparam(0))
+            flags = getattr(os, "SCHED_RESET_ON_FORK", 0)  # children (fin-sim, tools) start in the normal class
+            os.sched_setscheduler(0, os.SCHED_FIFO | flags, os.sched_param(RT_PRIORITY))
+        except (OSError, AttributeError):
+            return
+        self._restore, self._spin_s = before, SPIN_RT_S
+
+    @property
+    def real_time(self) -> bool:
+        """Whether the reading thread runs in the real-time class."""
+        return self._restore is not None
 
     @property
     def in_waiting(self) -> int:
@@ -104,8 +135,8 @@ class ReplayLink(Link):
             if end is not None and now >= end:
                 return b""
             until = min(x for x in (wake, end, now + 0.05) if x is not None)
-            if until - now > SPIN_S:
-                self.sleep(until - now - SPIN_S)
+            if until - now > self._spin_s:
+                self.sleep(until - now - self._spin_s)
             elif until > now:
                 self.sleep(0)  # the last stretch: yield, then look again (sleep() alone overshoots by ~0.1 ms+)
 
@@ -133,6 +164,13 @@ class ReplayLink(Link):
 
     def close(self) -> None:
         self._closed = True
+        if self._restore is not None:
+            policy, param = self._restore
+            self._restore = None
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except OSError:
+                pass
 
 
 def recorded_material(url: str | DeviceUrl) -> str | None:

@@ -95,3 +95,38 @@ def test_a_gait_not_in_the_recording_is_refused_by_name(script: Script) -> None:
     with pytest.raises(ReplayRefused, match=r"gait f1\.500_s40_p20_o0_fwd \(10 cycles\), which is not in the "
                                             r"recording \(next there: g0000_f1\.250_s32\.5_p32_o-22\.5_bwd"):
         mock.host_bytes(enc.encode(other), 0.0)
+
+
+def _rt_permitted() -> bool:
+    """Whether this process may enter SCHED_FIFO (tried and undone)."""
+    import os
+
+    try:
+        before = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except (OSError, AttributeError):
+        return False
+    os.sched_setscheduler(0, *before)
+    return True
+
+
+@pytest.mark.parametrize("speed, env, expect_rt", [(1.0, None, True), (1.0, "0", False), (10.0, None, False),
+                                                    (None, None, False)])
+def test_timed_replay_reads_in_the_real_time_class_where_permitted(script: Script, monkeypatch: pytest.MonkeyPatch,
+                                                                   speed: float | None, env: str | None,
+                                                                   expect_rt: bool) -> None:
+    import os
+
+    from bench.transport import replay as rp
+
+    if env is not None:
+        monkeypatch.setenv(rp.RT_ENV, env)
+    before, permitted = os.sched_getscheduler(0), _rt_permitted()
+    link = rp.ReplayLink("replay://t", ReplayMock(script, speed=speed))
+    assert link.real_time == (expect_rt and permitted)
+    if link.real_time:
+        assert os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0) == os.SCHED_FIFO
+        assert link._spin_s == rp.SPIN_RT_S
+    link.close()
+    assert os.sched_getscheduler(0) == before  # the previous class restored
+

@@ -289,29 +289,63 @@ def _drift_ms(err_ms: np.ndarray) -> float:
     return float(np.median(err_ms[-tenth:]) - np.median(err_ms[:tenth]))
 
 
+def _timed_replay(cfg: Path, rec: Path, work: Path, real_time: bool) -> tuple[dict[str, float], float]:
+    """The runner against replay://rec?speed=1 with or without the real-time class; (figures, CPU share)."""
+    from bench.transport import replay as rp
+    from tests.benchmarks.bench_replay import replay
+
+    saved = os.environ.get(rp.RT_ENV)
+    os.environ[rp.RT_ENV] = "1" if real_time else "0"
+    try:
+        c0, t0 = time.process_time(), time.perf_counter()
+        r = replay(cfg, rec, 1.0, work / ("rt" if real_time else "normal"))
+        share = (time.process_time() - c0) / (time.perf_counter() - t0)
+    finally:
+        if saved is None:
+            os.environ.pop(rp.RT_ENV, None)
+        else:
+            os.environ[rp.RT_ENV] = saved
+    return r, share
+
+
 def replay_rows(work: Path, minutes: float) -> None:
-    from tests.benchmarks.bench_replay import record, replay, restamp
+    from bench.replay.script import load as load_script
+    from tests.benchmarks.bench_replay import record, restamp
 
     cfg, sim_rec = record(work, minutes)
     rec = work / "realtime.mcap"
     restamp(sim_rec, rec)
     # the schedule the mock keeps at speed 1: the recorded chunk times (bench.replay.mock.ReplayMock.deadline)
-    from bench.replay.script import load as load_script
-
     script = load_script(rec, str(rec))
     log = np.array([c.log_ns for c in script.chunks], dtype=np.float64) * 1e-9
-    # bare loop, project, bare loop: the baseline brackets the project run in time
-    bare1 = bare_loop(log[: len(log) // 2]) * 1e3
-    r = replay(cfg, rec, 1.0, work)
-    bare2 = bare_loop(log[len(log) // 2:]) * 1e3
-    bare = np.concatenate([bare1, bare2])
-    bp99 = float(np.percentile(bare, 99))
-    print(f"  replay {minutes:g} min at speed 1: {r['chunks']} chunks, error median {r['median_ms']:.3f} ms, p99 "
-          f"{r['p99_ms']:.3f} ms, max {r['max_ms']:.2f} ms, drift {r['drift_ms']:+.3f} ms (slope {r['slope_ms']:+.3f} "
-          f"ms over the run), rebased {r['rebased_ms']:.1f} ms; bare loop median {np.median(bare):.3f} ms, p99 "
-          f"{bp99:.3f} ms, drift {_drift_ms(bare1):+.3f} / {_drift_ms(bare2):+.3f} ms", flush=True)
-    row(f"replay timing error p99, speed 1, {minutes:g} min", f"{r['p99_ms']:.3f} ms (drift {r['drift_ms']:+.3f} ms)",
-        f"bare sleep-to-deadline loop {bp99:.3f} ms", f"{r['p99_ms'] / bp99:.2f}x the error", "<= 1.5x, no drift")
+    thirds = np.array_split(log, 3)
+    # bare loop, project (real-time class where permitted), bare loop, project (normal class), bare loop
+    bare, bare_cpu, drifts, runs = [], [], [], {}
+    for step in range(5):
+        if step % 2 == 0:
+            c0, t0 = time.process_time(), time.perf_counter()
+            err = bare_loop(thirds[step // 2]) * 1e3
+            bare_cpu.append((time.process_time() - c0) / (time.perf_counter() - t0))
+            bare.append(err)
+            drifts.append(_drift_ms(err))
+        else:
+            rt = step == 1
+            runs[rt] = _timed_replay(cfg, rec, work, rt)
+    all_bare = np.concatenate(bare)
+    bp99 = float(np.percentile(all_bare, 99))
+    print(f"  bare loop: {len(all_bare)} deadlines, error median {np.median(all_bare):.3f} ms, p99 {bp99:.3f} ms, "
+          f"drift per third {', '.join(f'{d:+.3f}' for d in drifts)} ms, CPU {statistics.mean(bare_cpu):.1%} "
+          "of a core", flush=True)
+    for rt, (r, share) in sorted(runs.items(), reverse=True):
+        mode = "real-time class" if rt else "normal class"
+        print(f"  replay {minutes:g} min at speed 1, {mode}: {r['chunks']} chunks, error median {r['median_ms']:.3f} "
+              f"ms, p99 {r['p99_ms']:.3f} ms, max {r['max_ms']:.2f} ms, drift {r['drift_ms']:+.3f} ms (slope "
+              f"{r['slope_ms']:+.3f} ms over the run), rebased {r['rebased_ms']:.1f} ms; runner + link CPU "
+              f"{share:.1%} of a core", flush=True)
+        row(f"replay timing error p99, speed 1, {minutes:g} min, {mode}",
+            f"{r['p99_ms']:.3f} ms (drift {r['drift_ms']:+.3f} ms, CPU {share:.0%} of a core)",
+            f"bare sleep-to-deadline loop {bp99:.3f} ms", f"{r['p99_ms'] / bp99:.2f}x the error",
+            "<= 1.5x, no drift")
 
 
 # ---------------------------------------------------------------------------------------------- main
