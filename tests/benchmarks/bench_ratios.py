@@ -101,11 +101,12 @@ def run_project_campaign(cfg: Path, out: Path) -> dict[str, float]:
     c0, k0, t0 = time.process_time(), children_cpu(), time.perf_counter()
     outcome = campaign_dir.start(cfg, out, f"sim://{MATERIAL}?seed=1&speed=max", True, QuietUI(), open_link,
                                  lambda _: True, dt.datetime.now(dt.UTC), interactive=False)
-    wall, cpu = time.perf_counter() - t0, (time.process_time() - c0) + (children_cpu() - k0)
+    wall, host, sim = time.perf_counter() - t0, time.process_time() - c0, children_cpu() - k0
     if outcome.exit_code != 0:
         raise SystemExit(f"campaign failed: {outcome.message}")
     samples = sum(e.samples for e in jn.read(out).gaits.values())
-    return {"sim_s": samples / 1000.0, "wall_s": wall, "cpu_s": cpu, "gaits": len(list(out.glob("*.mcap")))}
+    return {"sim_s": samples / 1000.0, "wall_s": wall, "cpu_s": host + sim, "host_cpu_s": host, "fin_sim_cpu_s": sim,
+            "gaits": len(list(out.glob("*.mcap")))}
 
 
 def run_fin_calib(limit: int, work: Path) -> dict[str, float]:
@@ -137,7 +138,9 @@ def campaign_rows(work: Path, quick: bool) -> Path:
         p = run_project_campaign(cfg, out)
         proj.append(p["sim_s"] / p["cpu_s"])
         print(f"  campaign {p['gaits']:.0f} gaits: {p['sim_s']:.0f} s simulated in {p['wall_s']:.1f} s wall "
-              f"({p['sim_s'] / p['wall_s']:.0f}x real time), {p['cpu_s']:.1f} CPU-s -> {proj[-1]:.0f}x per CPU-s; "
+              f"({p['sim_s'] / p['wall_s']:.0f}x real time), {p['cpu_s']:.1f} CPU-s (bench {p['host_cpu_s']:.1f}, "
+              f"fin-sim {p['fin_sim_cpu_s']:.1f}: {p['sim_s'] / p['fin_sim_cpu_s']:.0f}x per its CPU-s) -> "
+              f"{proj[-1]:.0f}x per CPU-s; "
               f"{load()}", flush=True)
     b = run_fin_calib(limit, work)
     base.append(b["sim_s"] / b["cpu_s"])
