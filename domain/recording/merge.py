@@ -99,9 +99,22 @@ def merge(paths: list[Path], out: str | Path) -> Merged:
 
 
 def is_merged(path: str | Path) -> bool:
-    """Whether an MCAP file is a merged campaign (its summary lists a finbench_merge metadata record)."""
+    """Whether an MCAP file is a merged campaign (its summary lists a finbench_merge metadata record).
+
+    The summary section's bytes are looked at first: without the record's name in them the answer is no, without
+    parsing the summary (extraction asks this of every gait file)."""
     try:
         with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            if size >= 8 + 37:  # magic, footer (opcode, length, summary start, summary offset start, crc), magic
+                fh.seek(size - 8 - 29 + 9)
+                summary_start = int.from_bytes(fh.read(8), "little")
+                if 0 < summary_start < size:
+                    fh.seek(summary_start)
+                    if MERGE_METADATA.encode() not in fh.read(size - summary_start):
+                        return False
+            fh.seek(0)
             summary = make_reader(fh).get_summary()
     except Exception:  # any file mcap cannot read is simply not a merged one (read_recording then says why)
         return False
