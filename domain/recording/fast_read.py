@@ -236,8 +236,11 @@ def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndar
         who = np.flatnonzero(nvar == k)
         layout = _layout(vals, vstart, ends, int(first[who[0]]), int(last[who[0]]),
                          int(starts[who[0]] + lengths[who[0]]), fields)
-        at = first[who][:, None] + np.arange(k)
-        mat, end = vals[at], ends[at]  # (messages, varints) of this layout
+        base = first[who]
+        if len(who) > 1 and np.all(np.diff(base) == k):  # consecutive messages: the matrix is a view
+            mat = vals[base[0]:base[0] + len(who) * k].reshape(len(who), k)
+        else:
+            mat = vals[base[:, None] + np.arange(k)]  # (messages, varints) of this layout
         pos, tags = zip(*layout.tags, strict=True) if layout.tags else ((), ())
         if not np.array_equal(mat[:, list(pos)], np.broadcast_to(np.array(tags, np.uint64), (len(who), len(pos)))):
             raise NoFastPath("messages of one size with different fields")
@@ -245,7 +248,8 @@ def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndar
         full = [(a, b) for _, a, b in packed if b > a]
         if full:  # a packed field's length varint is the byte span of its values
             fa, fb = (np.array(x) for x in zip(*full, strict=True))
-            if not np.array_equal(end[:, fb - 1] - end[:, fa - 1], mat[:, fa - 1].astype(np.int64)):
+            span = ends[base[:, None] + (fb - 1)] - ends[base[:, None] + (fa - 1)]
+            if not np.array_equal(span, mat[:, fa - 1].astype(np.int64)):
                 raise NoFastPath("packed field length differs from its values")
         if any(b == a for _, a, b in packed) and np.any(mat[:, [a - 1 for _, a, b in packed if b == a]]):
             raise NoFastPath("empty packed field with a length")
