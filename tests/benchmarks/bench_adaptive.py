@@ -63,6 +63,7 @@ def markers(family: str) -> tuple[str, str]:
     return f"<!-- bench_adaptive:{family}:begin -->", f"<!-- bench_adaptive:{family}:end -->"
 
 EVAL_SEED = 20260417
+CPU_TIMES: list[float] = []  #: thread CPU seconds of the acquisition steps run in this process (one core's work)
 #: learning-curve points as fractions of the candidate table (adaptive stops at the acceptance's 25 %)
 ADAPTIVE_POINTS = (1 / 16, 1 / 8, 3 / 16, 1 / 4)
 RANDOM_POINTS = (1 / 16, 1 / 8, 3 / 16, 1 / 4, 3 / 8, 1 / 2, 3 / 4)
@@ -190,15 +191,17 @@ def adaptive_sequence(c: cp.Campaign, table: pd.DataFrame, budget: int, seed: in
     steps = candidates(cp.plan(c))
     planner = AdaptivePlanner(c, steps)
     values = table.to_dict("records")
-    order, times = [], []
+    order, times, cpu = [], [], []
     while True:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         d = planner.ask()
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.thread_time() - c0
         if not isinstance(d, Decision):
+            CPU_TIMES.extend(cpu)
             return order, times, [steps[i] for i in order]
         if d.phase == "acquire":
             times.append(dt)
+            cpu.append(dc)
         pos = planner.pos[d.step.gait_id]
         planner.tell_values(d.step, {k: values[pos][k] for k in ("thrust_n", "thrust_n_se", "power_w",
                                                                  "power_w_se")})
@@ -249,6 +252,43 @@ def gp_score(train_rows: pd.DataFrame, evaluation: pd.DataFrame) -> tuple[float,
     return out[0], out[1]
 
 
+def dense_step(material: str, cache: Path, measured: int = 215) -> dict[str, float]:
+    """One acquisition step with the paper's dense grid (448,448 gaits) as the candidates, after `measured` gaits
+    (the seed design, then random candidates) whose values come from GPs fitted on the fin's measured table (a
+    smooth stand-in truth: only the timing is the point). Returns the seconds of set-up and of the step."""
+    from analysis.planner.gp import GP
+    from analysis.planner.strategy import AdaptivePlanner
+    from domain.tables import GRID_AMPLITUDES_DEG, GRID_FREQUENCIES_HZ, GRID_OFFSETS_DEG
+
+    grid = {"stroke_amplitude_deg": list(GRID_AMPLITUDES_DEG), "pitch_amplitude_deg": list(GRID_AMPLITUDES_DEG),
+            "frequency_hz": list(GRID_FREQUENCIES_HZ), "stroke_pitch_offset_deg": list(GRID_OFFSETS_DEG)}
+    t0 = time.perf_counter()
+    c = dataclasses.replace(campaign(material, grid, "dense"), plan_seed_gaits=24, plan_budget_gaits=10**6)
+    steps = candidates(cp.plan(c))
+    planner = AdaptivePlanner(c, steps)
+    setup_s = time.perf_counter() - t0
+    table = pd.DataFrame(json.loads((cache / material / "table" / "values.json").read_text()))
+    cols = ["frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg"]
+    x = (table[cols].to_numpy(np.float64) - LOWER) / (UPPER - LOWER)
+    truth = {o: GP(None, False).fit(x, np.zeros(len(x), int), table[o].to_numpy(), table[f"{o}_se"].to_numpy())
+             for o in ("thrust_n", "power_w")}
+    se = {o: float(table[f"{o}_se"].median()) for o in truth}
+    rng = np.random.Generator(np.random.PCG64(0))
+    for i in range(measured):
+        pos = planner.seed_point() if i < 24 else int(rng.choice(planner.available()))
+        xs = planner.x[[pos]]  # the dense grid spans the table's box: the same normalisation
+        values = {}
+        for o, gp in truth.items():
+            values[o], values[f"{o}_se"] = float(gp.predict(xs, np.zeros(1, int))[0][0]), se[o]
+        planner.tell_values(steps[pos], values)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    d = planner.ask()
+    step_s, step_cpu = time.perf_counter() - t0, time.thread_time() - c0
+    assert isinstance(d, Decision)
+    return {"candidates": len(steps), "measured": measured, "setup_s": setup_s, "step_s": step_s,
+            "step_cpu_s": step_cpu}
+
+
 def reach(curve: list[tuple[int, float]], target: float) -> float:
     """The gaits at which a learning curve (n, error; n ascending) first reaches `target` (linear between points;
     inf if never)."""
@@ -280,6 +320,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="results.json here (default: the cache)")
     ap.add_argument("--write-docs", action="store_true")
     ap.add_argument("--short", action="store_true", help="1 fin, 1 seed, a 54-gait table, 40 evaluation gaits")
+    ap.add_argument("--dense", action="store_true", help="time one step with the 448,448-gait dense grid as candidates")
     ap.add_argument("--pool-only", action="store_true", help="only measure (and cache) the tables and evaluation sets")
     args = ap.parse_args()
     import torch
@@ -291,6 +332,13 @@ def main() -> None:
         grid, fins, args.seeds, args.eval, args.seed_gaits = SHORT_GRID, fins[:1], 1, 40, 6
         args.max_epochs = args.max_epochs or 200
     out = args.out or args.cache
+    if args.dense:
+        r = dense_step(fins[0], args.cache)
+        print(f"dense grid: one acquisition step over {r['candidates']:,} candidates after {r['measured']} gaits: "
+              f"{r['step_s']:.1f} s wall, {r['step_cpu_s']:.1f} s CPU (set-up: plan and planner "
+              f"{r['setup_s']:.1f} s, once per campaign); load average "
+              f"{os.getloadavg()[0]:.2f}")
+        return
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     results: dict[str, dict] = {}
@@ -338,12 +386,15 @@ def main() -> None:
                                  "gp_thrust_mae_n": gt, "gp_power_mae_w": gp})
                     print(f"    {name:8} n={n:4d}  {args.family}: thrust MAE {t:.4f} N  power MAE {p:.4f} W;  "
                           f"gp: {gt:.4f} N  {gp:.4f} W", flush=True)
-        results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved, "acquisition_s": times_fin}
+        results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved, "acquisition_s": times_fin,
+                        "acquisition_cpu_s": list(CPU_TIMES)}
+        CPU_TIMES.clear()
         fin_cache.write_text(json.dumps(results[fin]))
     if args.pool_only:
         return
     all_times = [t for r in results.values() for t in r["acquisition_s"]]
-    summary = summarise(results, all_times)
+    cpu_times = [t for r in results.values() for t in r.get("acquisition_cpu_s", [])]
+    summary = summarise(results, all_times, cpu_times)
     (out / "results.json").write_text(json.dumps({"results": results, "summary": summary,
                                                   "acquisition_s": all_times}, indent=1))
     print_summary(summary)
@@ -359,8 +410,9 @@ def medians(rows: list[dict], strategy: str, key: str) -> list[tuple[int, float]
     return [(int(n), float(v)) for n, v in d.items()]
 
 
-def summarise(results: dict[str, dict], times: list[float]) -> dict:
+def summarise(results: dict[str, dict], times: list[float], cpu: list[float]) -> dict:
     out: dict = {"acquisition_p95_s": float(np.percentile(times, 95)) if times else math.nan,
+                 "acquisition_cpu_p95_s": float(np.percentile(cpu, 95)) if cpu else math.nan, "cpu_steps": len(cpu),
                  "acquisition_max_s": float(max(times)) if times else math.nan, "steps": len(times), "fins": {}}
     for fin, r in results.items():
         full_t = medians(r["rows"], "full", "thrust_mae_n")[0][1]
@@ -383,8 +435,9 @@ def summarise(results: dict[str, dict], times: list[float]) -> dict:
 
 
 def print_summary(s: dict) -> None:
-    print(f"acquisition step: p95 {s['acquisition_p95_s']:.3f} s, max {s['acquisition_max_s']:.3f} s over "
-          f"{s['steps']} steps (one core)")
+    print(f"acquisition step: p95 {s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over "
+          f"{s['steps']} steps (one thread); thread CPU p95 {s['acquisition_cpu_p95_s']:.3f} s over "
+          f"{s['cpu_steps']} steps")
     for fin, f in s["fins"].items():
         print(f"{fin}: full table ({f['n_table']}) thrust {f['full_thrust']:.4f} N power {f['full_power']:.4f} W; "
               f"adaptive at {f['budget']} thrust {f['adaptive_thrust']:.4f} N ({f['ratio_thrust']:.2f}x) power "
@@ -444,8 +497,10 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
                      f"{f['random_at_budget_power']:.4f} W | {f['random_reach_thrust']:.0f} / "
                      f"{f['random_reach_power']:.0f} gaits | {duration(f['full_tank_s'])} -> "
                      f"{duration(f['adaptive_tank_s'])} ({duration(f['full_tank_s'] - f['adaptive_tank_s'])}) |")
-    lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one core): p95 "
-              f"{s['acquisition_p95_s']:.3f} s, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps.", "",
+    lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
+              f"{s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps "
+              f"on the loaded machine; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over "
+              f"{s['cpu_steps']} steps (the steps this run computed; cached sequences keep their wall times).", "",
               f"![learning curves, {args.family}]({png_path(args.family).name})", "", end]
     text = DOC.read_text()
     block = "\n".join(lines)
