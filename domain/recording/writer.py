@@ -103,7 +103,8 @@ class GaitRecorder:
         self._calibrated_hz = calibrated_hz
         self._every, self._period_us = 0, 0.0  #: the newest block's decimation and sample period
         self._kept: list[bytes] = []  #: the kept samples (SAMPLE_DTYPE rows as bytes) with their index and time
-        self._kept_at: list[tuple[np.ndarray, np.ndarray]] = []
+        self._kept_index: list[int] = []
+        self._kept_us: list[float] = []
         self._tare: dict[str, Any] | None = None
         if timeline is not None:
             self._write_metadata()
@@ -222,9 +223,11 @@ class GaitRecorder:
         self._every, self._period_us = every, float(msg.period_us)
         first = (-msg.first_index) % every  # the block's first sample whose index is divisible by `every`
         if first < len(msg.samples):  # a strided slice: no boolean mask over a structured array (the costly part)
-            offsets = np.arange(first, len(msg.samples), every, dtype=np.int64)
             self._kept.append(msg.samples[first::every].tobytes())  # bytes: concatenating structured arrays is slow
-            self._kept_at.append((msg.first_index + offsets, msg.t0_us + offsets * float(msg.period_us)))
+            period = float(msg.period_us)
+            for offset in range(first, len(msg.samples), every):  # one or two per block: plain ints and floats
+                self._kept_index.append(msg.first_index + offset)
+                self._kept_us.append(msg.t0_us + offset * period)
 
     def event(self, msg: Any, host_ns: int) -> None:
         kind = _name(EventKind, msg.kind)
@@ -276,8 +279,8 @@ class GaitRecorder:
         if not self._kept or self._timeline is None:
             return
         rows = np.frombuffer(b"".join(self._kept), SAMPLE_DTYPE)
-        index = np.concatenate([i for i, _ in self._kept_at])
-        t_us = np.concatenate([t for _, t in self._kept_at])
+        index = np.array(self._kept_index, np.int64)
+        t_us = np.array(self._kept_us, np.float64)
         order = np.argsort(index, kind="stable")
         rows, index, t_us = rows[order], index[order], t_us[order]
         out = calibrated.messages(self._calibration, self._tare, index, t_us, {n: rows[n] for n in SAMPLE_DTYPE.names})
