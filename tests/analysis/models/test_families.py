@@ -18,6 +18,7 @@ from analysis.dataset import DatasetError
 from analysis.inverse import SearchConfig, Selector, Weights
 from analysis.inverse.check import random_cases
 from analysis.inverse.forward import TorchForward, load_forward_model
+from analysis.inverse.risk import constant_sigma
 from analysis.models import FAMILIES, REGISTRY, Family, UnknownFamilyError, build, family_names, get_family
 from analysis.models.artifacts import ModelLoadError, find_cards, read_card, save_model
 from analysis.models.base import N_INPUTS, N_OUTPUTS, ForwardNet
@@ -221,7 +222,9 @@ def test_the_batch_cost_flag_decides_the_search(tiny_models, monkeypatch):
         model = load_forward_model(str(models_dir), "pdms-1-10", "tiny")
         assert model.name == "tiny"
         hooke = Selector(model, "hooke-jeeves", config=hj)
-        described = int(hooke.model is not hooke.base_model)  # a model with intervals: one call describes the pick
+        # a model whose sigma follows the gait (an ensemble) needs one call to describe the pick; a single model's
+        # sigma is a constant (no call)
+        described = int(hooke.model is not hooke.base_model and constant_sigma(model) is None)
         out[batch_cost] = (
             hooke.hj_exploration,
             hooke.select(cases.current[0], 0.3, Weights(*cases.weights[0])).model_calls - described,
