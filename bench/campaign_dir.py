@@ -131,14 +131,19 @@ def start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui:
     """`finbench run`: a new campaign in OUT_DIR. The device is connected before anything is written, so a
     calibration fitted on another board is refused with nothing made (unless `accept_calibration`). OUT_DIR is
     locked (bench.lock) for the whole run; a run refused before it wrote anything leaves no directory behind."""
-    made = not out_dir.exists()
+    made = [d for d in (out_dir, *out_dir.parents) if not d.exists()]  # deepest first: removed again if left empty
     lock = _lock(out_dir, "run")
     try:
         with logs.CampaignLog() as clog:  # the warnings from here on go to OUT_DIR/finbench.log once it exists
             return _start(campaign_path, out_dir, device, yes, ui, open_link, confirm, now, observers,
                           accept_calibration, interactive, live_view, clog)
     finally:
-        lock.release(remove_empty_dir=made)
+        lock.release(remove_empty_dir=bool(made))
+        for d in made[1:]:
+            try:
+                d.rmdir()
+            except OSError:
+                break  # not empty (or gone): its parents stay too
 
 
 def _lock(out_dir: Path, command: str) -> lk.CampaignLock:

@@ -134,6 +134,11 @@ def test_a_gait_the_recording_does_not_hold_is_one_clear_line(tmp_path: Path, ol
                                                               expect: str) -> None:
     source = SAMPLES / "rigid" / "backward"
     r = replay_run(source, tmp_path / "out", f"replay://{source}?speed=max", _campaign_variant(tmp_path, old, new))
+    if "Hz" in expect:  # refused at connect (CONFIGURE): one line and nothing written, as any start failure (issue 20)
+        errors = [line for line in r.stderr.splitlines() if line.startswith("Error:")]
+        assert r.returncode == 1 and not (tmp_path / "out").exists(), r.stderr[-2000:]
+        assert len(errors) == 1 and expect in errors[0] and f"replay://{source}" in errors[0], r.stderr[-2000:]
+        return
     # a refusal halts the campaign like a device that refuses: exit 2, a resumable journal, one line saying why
     assert r.returncode == 2
     errors = [line for line in r.stderr.splitlines() if line.startswith("campaign halted:")]

@@ -101,10 +101,11 @@ def test_resume_while_run_is_active_is_refused(tmp_path: Path, figures: dict[str
     for trial in range(RESUME_TRIALS):
         tmp = tmp_path / f"t{trial}"
         tmp.mkdir()
-        campaign = _campaign(tmp)
+        campaign = _campaign(tmp, speed="1", strokes=(15, 25, 40))  # real time: the run outlasts the resume's start
         run = _spawn("run", str(campaign), "--out", "d", "--yes", cwd=tmp)
         assert _wait_for(tmp / "d" / jn.JOURNAL_NAME, run), run.communicate()
         second = finbench("resume", "d", "--yes", cwd=tmp)
+        assert run.poll() is None, "the run ended before the resume started: lengthen the campaign"
         out, err = run.communicate(timeout=300)
         assert run.returncode == 0, err[-2000:]
         assert second.returncode != 0 and "Traceback" not in second.stderr, second.stderr[-2000:]
