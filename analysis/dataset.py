@@ -101,12 +101,16 @@ def _one(args: tuple[str, Settings, bool]) -> tuple[str, list[GaitRows] | None, 
         return path, None, str(exc).splitlines()[0], 0
 
 
-def idle_cores() -> int:
-    """The default extraction processes: the cores not already busy (cpu count less the 1-minute load average,
-    at least 1). Measured (issue 22, tests/benchmarks/bench_ratios.py): with the cores taken by other work, a
-    second process only adds its start-up and the pickling of its rows (~15 % more CPU) and finishes later."""
+#: files per extraction process by default: a pool pays its start-up and the pickling of every row back (~15 % more
+#: CPU); measured (issue 22, tests/benchmarks/bench_ratios.py, the shared 2-core machine at load 8-11) 2 processes
+#: took 1.3x as long as 1 for 192 gait files and 0.72x as long for the 864 of a paper-size campaign
+FILES_PER_WORKER = 250
+
+
+def default_workers(n_files: int) -> int:
+    """The default extraction processes: one per FILES_PER_WORKER files, at most one per core, at least 1."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cores, round(cores - os.getloadavg()[0])))
+    return max(1, min(cores, n_files // FILES_PER_WORKER))
 
 
 def extract_all(
@@ -121,7 +125,7 @@ def extract_all(
     report = ExtractReport()
     rows: list[GaitRows] = []
     jobs = [(str(p), settings, recover) for p in paths]
-    workers = workers or min(len(jobs), idle_cores()) or 1
+    workers = workers or default_workers(len(jobs))
     if workers == 1:
         results: Iterable = map(_one, jobs)
         pool = None

@@ -170,7 +170,7 @@ def bare_decode(paths: list[Path], topics: list[str] | None) -> int:
 
 
 def extraction_rows(campaign: Path, quick: bool) -> None:
-    from analysis.dataset import extract_all, find_recordings, idle_cores
+    from analysis.dataset import default_workers, extract_all, find_recordings
     from domain.recording.reader import TOPICS
 
     paths = find_recordings([campaign])
@@ -195,7 +195,7 @@ def extraction_rows(campaign: Path, quick: bool) -> None:
     row("extraction, 1 worker", f"{m['project_1']:.2f} M samples/s",
         f"mcap read + decode every message {m['bare_all']:.2f} M/s", f"{m['project_1'] / m['bare_all']:.2f}",
         ">= 1.0")
-    row(f"extraction, 2 workers ({os.cpu_count()} cores; the default now: {idle_cores()})",
+    row(f"extraction, 2 workers ({os.cpu_count()} cores; the default for these: {default_workers(len(paths))})",
         f"{m['project_2']:.2f} M samples/s", f"mcap read + decode every message {m['bare_all']:.2f} M/s",
         f"{m['project_2'] / m['bare_all']:.2f}", ">= 1.0 (stretch 10 M/s)")
     row("extraction, 1 worker, vs decoding only its topics", f"{m['project_1']:.2f} M samples/s",
