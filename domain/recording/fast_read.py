@@ -200,16 +200,28 @@ def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndar
     if not term[-1]:
         raise NoFastPath("stream does not end with a complete varint")
     ends = np.flatnonzero(term)
-    nbytes = np.diff(ends, prepend=-1)
-    vstart = ends - nbytes + 1
+    vstart = np.empty_like(ends)
+    vstart[0] = 0
+    np.add(ends[:-1], 1, out=vstart[1:])
+    nbytes = ends - vstart
+    nbytes += 1
     # each varint's last four bytes as one little-endian uint32 (an unaligned strided view: one gather), its last
     # byte the most significant 7 bits; every sample value is 1-3 bytes, the few longer ones (times, indexes) follow
     low = np.zeros(len(buf) + 3, np.uint8)
-    low[3:] = buf & 0x7F
+    np.bitwise_and(buf, 0x7F, out=low[3:])
     w = np.ndarray((len(buf),), dtype="<u4", buffer=low, offset=0, strides=(1,))[ends]
     v1 = w >> 24
-    v2 = (v1 << 7) | ((w >> 16) & 0x7F)
-    vals = np.where(nbytes == 1, v1, np.where(nbytes == 2, v2, (v2 << 7) | ((w >> 8) & 0x7F))).astype(np.uint64)
+    v2 = v1 << 7
+    part = w >> 16
+    part &= 0x7F
+    v2 |= part
+    v3 = v2 << 7
+    np.right_shift(w, 8, out=part)
+    part &= 0x7F
+    v3 |= part
+    np.copyto(v3, v2, where=nbytes == 2)
+    np.copyto(v3, v1, where=nbytes == 1)
+    vals = v3.astype(np.uint64)
     act = np.flatnonzero(nbytes > 3)
     if len(act):
         n, e = nbytes[act], ends[act] + 3  # positions in `low`
