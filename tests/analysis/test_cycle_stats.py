@@ -69,3 +69,43 @@ def test_spo_convention_round_trip():
         s, p = commanded_angles(30.0, 20.0, spo, direction, phase)
         lead = phase_offset_deg(phase, s, p, 1.0)
         assert spo_from_pitch_lead(lead, direction) == pytest.approx(spo, abs=0.01)
+
+
+def test_all_cycles_at_once_equal_one_by_one():
+    """cycle_values_many (the extraction's path) gives exactly cycle_values' floats: cycles of different lengths in
+    samples, one running past the end of the data, one empty span."""
+    from analysis.cycle_stats import cycle_values_many
+
+    sig = _signals(f=1.3)
+    starts = np.array([0.5, 1.27, 2.03, 2.81, 3.6001, 11.5, 9.2])
+    ends = np.array([1.27, 2.03, 2.81, 3.6001, 4.4, 12.5, 9.2])
+    many = cycle_values_many(sig, starts, ends, 1.3)
+    for s, e, got in zip(starts, ends, many, strict=True):
+        one = cycle_values(sig, float(s), float(e), 1.3)
+        assert got.keys() == one.keys()
+        for k, v in one.items():
+            assert got[k] == v or (np.isnan(v) and np.isnan(got[k])), (s, k)
+
+
+def test_upward_crossings_match_the_state_machine():
+    """The vectorised detector against the arming state machine it replaced, on noisy and flat signals."""
+    from analysis.cycles import upward_crossings
+
+    def loop(t, x, h):
+        out, armed = [], False
+        for i in range(len(x)):
+            if x[i] < -h:
+                armed = True
+            elif x[i] >= 0 and armed and i > 0:
+                x0, x1 = x[i - 1], x[i]
+                frac = 0.0 if x1 == x0 else -x0 / (x1 - x0)
+                out.append(t[i - 1] + frac * (t[i] - t[i - 1]))
+                armed = False
+        return np.asarray(out, dtype=float)
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 8, 1 / FS)
+    for x in (np.sin(2 * np.pi * 1.1 * t) + rng.normal(0, 0.3, len(t)), np.zeros(len(t)),
+              np.sign(np.sin(2 * np.pi * 0.7 * t)), rng.normal(0, 1, 50)):
+        tt = t[:len(x)]
+        assert np.array_equal(upward_crossings(tt, x, 0.25), loop(tt, x, 0.25))
