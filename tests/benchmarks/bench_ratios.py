@@ -14,7 +14,7 @@ alternating rounds, does not (much). Rows (ratio = project / baseline; for the r
   the same deadlines (acceptance: project <= 1.5x the bare loop's) and the drift over the run.
 
 Usage: bench_ratios.py [--quick] [--only ROW,...] [--keep DIR] [--campaign DIR] [--replay-minutes M]
-  --quick: a 48-gait campaign, a 30-second replay, fewer rounds (under 3 minutes);
+  --quick: a 48-gait campaign, an 18-second replay, fewer rounds (under 3 minutes);
   default: the paper-size 864-gait campaign (its recordings are the extraction row's data), a 10-minute replay.
 One torch thread. Prints every figure and the load average before and after each row; asserts nothing.
 """
@@ -356,9 +356,9 @@ def replay_rows(work: Path, minutes: float) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="48-gait campaign, 30-second replay (under 3 minutes)")
+    ap.add_argument("--quick", action="store_true", help="48-gait campaign, 18-second replays (under 3 minutes)")
     ap.add_argument("--only", default="campaign,extraction,models,replay", help="rows to run, comma-separated")
-    ap.add_argument("--replay-minutes", type=float, default=None, help="default 0.5 (--quick) or 10")
+    ap.add_argument("--replay-minutes", type=float, default=None, help="default 0.3 (--quick) or 10")
     ap.add_argument("--keep", type=Path, help="work here (kept) instead of a temporary directory")
     ap.add_argument("--campaign", type=Path, help="extract this campaign directory (default: the one recorded by "
                     "the campaign row)")
@@ -381,7 +381,7 @@ def main() -> None:
         model_rows(a.quick)
     if "replay" in only:
         print("== replay", flush=True)
-        replay_rows(work, a.replay_minutes or (0.5 if a.quick else 10.0))
+        replay_rows(work, a.replay_minutes or (0.3 if a.quick else 10.0))
     print("\n| stage | project | baseline in the same run | ratio | acceptance |\n|---|---|---|---|---|")
     for r in RESULTS:
         print("| " + " | ".join(r) + " |")
