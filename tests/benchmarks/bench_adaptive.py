@@ -179,7 +179,19 @@ def pool(material: str, cache: Path, grid: dict[str, list[float]], n_eval: int) 
     e = campaign(material, grid, "eval")
     eval_steps = [cp.GaitStep(i, g, g, g.attainable, "run", "run") for i, g in enumerate(eval_gaits(n_eval))]
     run_steps(e, eval_steps, cache / material / "eval")
+    builds = {part: firmware_builds(cache / material / part) for part in ("table", "eval")}
+    if len(builds["table"] | builds["eval"]) != 1:  # a plant rebuilt between the two: the pool does not compare
+        raise SystemExit(f"{material}: the table and the evaluation set were measured on different fin-sim builds "
+                         f"({builds}); measure both on one build (a fresh --cache, the tree not rebuilt meanwhile)")
     return c, table, measured_values(cache / material / "eval", eval_steps), time.perf_counter() - t0
+
+
+def firmware_builds(out: Path) -> set[str]:
+    """The fin-sim builds a measured directory's recordings name (every 25th recording read)."""
+    from domain.recording.reader import read_recording
+
+    files = sorted(out.glob("*.mcap"))
+    return {str(read_recording(f).metadata.get("firmware_build_id")) for f in files[::25] + files[-1:]}
 
 
 def adaptive_sequence(c: cp.Campaign, table: pd.DataFrame, budget: int, seed: int,
