@@ -56,7 +56,8 @@ def format_table(fig: dict[str, Any]) -> str:
                                str(r["tracebacks"])]))
     for key, head in (("resume_while_run", ["resume while run is active: trials", "second refused", "campaign intact"]),
                       ("two_runs", ["two simultaneous runs: pairs", "tracebacks", "one campaign, loser refused"]),
-                      ("kill_before_hello", ["run killed before HELLO", "fin-sim orphans (by PID)"])):
+                      ("kill_before_hello", ["run killed before HELLO", "fin-sim orphans (by PID)"]),
+                      ("kill_mid_run", ["run killed mid-run (after HELLO)", "fin-sim orphans (by PID)"])):
         if integrity.get(key):
             lines += ["", _row(head), _row(["---"] * len(head)), _row([str(v) for v in integrity[key].values()])]
     soak = fig.get("soak") or {}

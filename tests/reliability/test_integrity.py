@@ -189,3 +189,27 @@ def test_kill_before_hello_leaves_no_fin_sim(tmp_path: Path, figures: dict[str, 
             os.kill(p, signal.SIGKILL)  # ours, by PID: do not leave it for the next trial
     _record(figures, "kill_before_hello", {"kills": killed, "orphans": len(orphans)})
     assert not orphans, f"fin-sim still running after its parent was killed: PIDs {orphans}"
+
+
+def test_kill_mid_run_leaves_no_fin_sim(tmp_path: Path, figures: dict[str, Any]) -> None:
+    """After HELLO the host's pty close reaches fin-sim as EIO: no orphan either (a kill once the journal exists)."""
+    campaign = _campaign(tmp_path, speed="1")
+    orphans, killed = [], 0
+    for trial in range(KILLS // 2):
+        run = _spawn("run", str(campaign), "--out", f"d{trial}", "--yes", cwd=tmp_path)
+        assert _wait_for(tmp_path / f"d{trial}" / jn.JOURNAL_NAME, run), run.communicate()
+        time.sleep(0.3 + 0.2 * trial % 1.5)
+        sims = _fin_sim_children(run.pid)
+        run.send_signal(signal.SIGKILL)
+        run.communicate()
+        assert sims, "no fin-sim child while the run was active"
+        killed += 1
+        deadline = time.monotonic() + 5
+        while any(_running(p) for p in sims) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = [p for p in sims if _running(p)]
+        orphans += left
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+    _record(figures, "kill_mid_run", {"kills": killed, "orphans": len(orphans)})
+    assert not orphans, f"fin-sim still running after its parent was killed mid-run: PIDs {orphans}"
