@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from conftest import PROFILE
 from helpers import finbench
 
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
@@ -290,6 +291,8 @@ def test_issue20_bad_inputs_one_line_no_mix(tmp_path: Path, figures: dict[str, A
     (tmp_path / "existing").mkdir()
     (tmp_path / "existing" / "keep.txt").write_text("do not overwrite")
     cases = _campaign_cases(tmp_path) + _data_cases(tmp_path)
+    if PROFILE != "full":  # ci: every other case (each is a finbench process); `make reliability` runs all 86
+        cases = cases[::2]
     env_no_display = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     problems: list[str] = []
     tracebacks = accepted = mixed = 0
