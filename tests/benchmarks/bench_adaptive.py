@@ -512,7 +512,7 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
     lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
               f"{s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps "
               f"on the loaded machine; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over "
-              f"{s['cpu_steps']} steps (the steps this run computed; cached sequences keep their wall times).", "",
+              f"{s['cpu_steps']} steps.", "",
               f"![learning curves, {args.family}]({png_path(args.family).name})", "", end]
     text = DOC.read_text()
     block = "\n".join(lines)
