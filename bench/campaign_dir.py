@@ -175,6 +175,7 @@ def _start(campaign_path: Path, out_dir: Path, device: str | None, yes: bool, ui
     calibration = load_calibration(c, now, ui)
     checklist(c, yes, confirm, interactive)
     steps = cp.plan(c)
+    pn.check_plan(c, steps, url)  # a plan that can measure nothing: refused before the device is touched
     observers = observers if observers is not None else []  # the caller's list: it closes what is added (--view)
     runner = Runner(Context(c, out_dir, url, calibration, open_link, ui, observers), None, None)  # type: ignore
     failure = _connect(runner)

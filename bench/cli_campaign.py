@@ -78,6 +78,12 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
     except DeviceError as exc:
         raise click.ClickException(f"{url}: {exc}") from None
     steps = cp.plan(config)
+    from bench import planner as pn
+
+    try:
+        pn.check_plan(config, steps, url)
+    except cp.CampaignError as exc:
+        raise click.ClickException(str(exc)) from None
     actions = Counter(s.action for s in steps)
     outside = sum(not s.attainable for s in steps)
     click.echo(
@@ -91,8 +97,6 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
     click.echo(f"calibration: {where or 'nominal scaling'}; device {url}"
                + (f": {board}" if board else " (not connected: give --device to check the calibration's board)"))
     click.echo(estimate(config, steps, url).line())
-    from bench import planner as pn
-
     if pn.adaptive(config):  # the planner measures a budget of these; its tank time scales with the gaits chosen
         cands = pn.candidates(steps)
         budget = pn.budget_gaits(config, len(cands))

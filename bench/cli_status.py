@@ -83,7 +83,15 @@ def status(directory: Path, show_all: bool, junit: Path | None) -> None:
     problems = campaign_problems(directory)  # done files against the journal's sha256
     for line in problems:
         click.echo(f"changed: {line}", err=True)
-    if state.complete and not problems:
+    if h.get("strategy") and state.complete and not problems:
+        from bench.planner import finished
+
+        if not finished(state):  # every chosen gait done, but the planner has not ended the campaign
+            click.echo(f"campaign not finished: the planner has measured {len(groups.get('done', []))} of "
+                       f"{h.get('budget_gaits')} budgeted gaits; `finbench resume {directory}` continues")
+        else:
+            click.echo("campaign complete (the planner's stop rule is above)")
+    elif state.complete and not problems:
         click.echo("all gaits done" + (f" ({len(groups['skipped'])} skipped by the attainable-region policy)"
                                        if groups["skipped"] else ""))
     if problems:
@@ -95,7 +103,12 @@ def _write_junit(directory: Path, path: Path) -> bool:
     """JUnit XML of DIRECTORY's campaign(s) (bench.junit); True when DIRECTORY is a folder of campaigns (then there
     is no one campaign to summarise)."""
     from bench import junit
+    from bench.outputs import OutputError, check_output
 
+    try:
+        check_output(path, "junit", "--junit")
+    except OutputError as exc:
+        raise click.ClickException(str(exc)) from None
     campaigns = junit.find_campaigns(directory)
     if not campaigns:
         raise click.ClickException(f"{directory}: no campaign (journal.jsonl) in it or below it; give a campaign "
@@ -114,8 +127,19 @@ def _recording(path: Path) -> None:
     import json
 
     from bench.integrity import check_recording
+    from domain.recording.merge import is_merged, read_merged
     from domain.recording.reader import RecordingError, read_recording
 
+    if is_merged(path):  # `finbench merge`'s file: one line per gait, not one gait with every gait's samples
+        try:
+            recs = read_merged(path)
+        except RecordingError as exc:
+            raise click.ClickException(str(exc)) from None
+        click.echo(f"{path}: merged campaign file (`finbench merge`) with {len(recs)} gaits")
+        for r in recs:
+            click.echo(f"  {r.metadata.get('gait_id', '?')}: {len(r.index)} samples ({_seconds(r):.1f} s of "
+                       "device time)")
+        return
     try:
         check_recording(path)
         rec = read_recording(path)
@@ -134,6 +158,16 @@ def _recording(path: Path) -> None:
         click.echo(f"gait: {g.get('frequency_hz')} Hz, stroke {g.get('stroke_amplitude_deg')} deg, pitch "
                    f"{g.get('pitch_amplitude_deg')} deg, offset {g.get('stroke_pitch_offset_deg')} deg, "
                    f"{g.get('direction', 'forward')}")
-    seconds = len(rec.index) / float(meta.get("sample_rate_hz") or 1000)
+    seconds = _seconds(rec)
     click.echo(f"samples: {len(rec.index)} ({seconds:.1f} s of device time); channels: "
                + ", ".join(f"{k} {v}" for k, v in sorted(rec.message_counts.items()) if v))
+
+
+def _seconds(rec: object) -> float:
+    """Device time a recording spans: its samples' t_us span plus one sample period (the rate can change within
+    a session's first gait, before CONFIGURE takes effect, so count / rate would be wrong)."""
+    t_us = getattr(rec, "t_us")
+    if len(t_us) == 0:
+        return 0.0
+    step = float(t_us[-1] - t_us[-2]) if len(t_us) > 1 else 0.0
+    return (float(t_us[-1] - t_us[0]) + step) / 1e6

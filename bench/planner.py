@@ -101,6 +101,33 @@ def candidates(steps: list[GaitStep]) -> list[GaitStep]:
     return [s for s in steps if s.action != "skip"]
 
 
+def check_plan(c: Campaign, steps: list[GaitStep], device: str | None = None) -> None:
+    """Refuse, before anything runs, a planned campaign that can measure nothing: no candidate gait (every gait of
+    the table skipped by the attainable-region policy), or an hours budget smaller than its shortest gait.
+    CampaignError names the key and the fix."""
+    from bench.campaign import CampaignError
+    from bench.estimate import duration, estimate
+
+    if not adaptive(c):
+        return
+    cands = candidates(steps)
+    if not cands:
+        raise CampaignError(f"plan.strategy = {c.plan_strategy!r}: no candidate gaits (all {len(steps)} of the "
+                            "table are skipped by the attainable-region policy); add attainable gaits to the table "
+                            "or set [attainable] policy to 'run' or 'clip'")
+    if c.plan_budget_hours > 0:
+        shortest = min(estimate(c, [s], device).device_s for s in {s.gait.frequency_hz: s for s in cands}.values())
+        if c.plan_budget_hours * 3600.0 < shortest:
+            raise CampaignError(f"plan.budget_hours = {c.plan_budget_hours:g} h "
+                                f"({duration(c.plan_budget_hours * 3600.0)}) is less than one gait (the shortest "
+                                f"takes about {duration(shortest)}); raise it, or set 0 for no hours limit")
+
+
+def finished(state: jn.JournalState) -> bool:
+    """Whether a planned campaign has ended (a `stop` record: budget, target error or candidates spent)."""
+    return bool(plan_records(state, "stop"))
+
+
 def load_planner(c: Campaign, steps: list[GaitStep]) -> Planner:
     """The campaign's planner, imported by name (STRATEGIES), over the candidates of `steps`."""
     module, attr = STRATEGIES[c.plan_strategy].split(":")
@@ -252,6 +279,7 @@ def status_lines(state: jn.JournalState, directory: Path) -> list[str]:
     if len(times) >= 2:
         first, last = (dt.datetime.strptime(t, "%Y-%m-%dT%H:%M:%SZ") for t in (times[0], times[-1]))
         pace = (last - first).total_seconds() / (len(times) - 1)
-        eta += f"; {duration(left * pace)} at this run's measured pace"
+        if pace > 0:  # journal times have 1 s resolution: gaits faster than that give no pace
+            eta += f"; {duration(left * pace)} at this run's measured pace"
     lines.append(eta)
     return lines

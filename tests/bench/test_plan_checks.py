@@ -1,0 +1,90 @@
+"""Planned campaigns that can measure nothing are refused before anything runs, and `finbench status` tells an
+unfinished planned campaign from a finished one (bench.planner.check_plan / finished; found by an outside review)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BASE = """
+[campaign]
+id = "plan-check"
+material = "rigid"
+fin_id = "t"
+operator = "test"
+device = "sim://rigid?seed=1&speed=max"
+[sampling]
+sample_rate_hz = 200
+block_samples = 20
+[tare]
+samples = 100
+[gait]
+cycles = 10
+rest_s = 0.2
+settle_s = 0.1
+[grid]
+stroke_amplitude_deg = {stroke}
+pitch_amplitude_deg = [15]
+frequency_hz = {freq}
+stroke_pitch_offset_deg = [-22.5]
+directions = ["forward"]
+[attainable]
+policy = "skip"
+[plan]
+strategy = "{strategy}"
+{plan}
+"""
+
+
+def finbench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True, text=True, cwd=cwd,
+                          stdin=subprocess.DEVNULL, timeout=300)
+
+
+def _write(tmp_path: Path, name: str, **kw: str) -> Path:
+    p = tmp_path / name
+    p.write_text(BASE.format(**kw))
+    return p
+
+
+def _refused(r: subprocess.CompletedProcess[str], *words: str) -> None:
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    line = [x for x in r.stderr.splitlines() if x.startswith("Error:")]
+    assert len(line) == 1 and all(w in line[0] for w in words), r.stderr
+
+
+def test_a_plan_with_no_candidate_gait_is_refused_by_check_and_run(tmp_path):
+    # one gait, outside Eq. 1 (55 deg at 2 Hz), policy skip: nothing the planner could choose
+    toml = _write(tmp_path, "none.toml", stroke="[55]", freq="[2.0]", strategy="adaptive", plan="")
+    _refused(finbench("campaign", "check", str(toml), cwd=tmp_path), "no candidate gaits", "policy")
+    _refused(finbench("run", str(toml), "--out", "out", "--yes", cwd=tmp_path), "no candidate gaits")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_hours_budget_below_one_gait_is_refused(tmp_path):
+    toml = _write(tmp_path, "hrs.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="random",
+                  plan="budget_hours = 0.001\nbudget_gaits = 3")
+    _refused(finbench("campaign", "check", str(toml), cwd=tmp_path), "plan.budget_hours", "less than one gait")
+    _refused(finbench("run", str(toml), "--out", "out", "--yes", cwd=tmp_path), "plan.budget_hours")
+    assert not (tmp_path / "out").exists()
+
+
+def test_status_tells_an_unfinished_planned_campaign_from_a_finished_one(tmp_path):
+    toml = _write(tmp_path, "rnd.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="random",
+                  plan="budget_gaits = 2")
+    r = finbench("run", str(toml), "--out", "out", "--yes", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    done = finbench("status", "out", cwd=tmp_path)
+    assert done.returncode == 0 and "campaign complete" in done.stdout and "not finished" not in done.stdout
+    # the process killed after its last gait was journaled done, before the planner's stop record: every chosen
+    # gait is done, yet the campaign has not ended (the crash point a kill -9 leaves)
+    journal = tmp_path / "out" / "journal.jsonl"
+    lines = journal.read_text().splitlines()
+    keep = [x for x in lines if not (json.loads(x).get("type") == "plan" and json.loads(x).get("event") == "stop")]
+    assert len(keep) == len(lines) - 1
+    journal.write_text("\n".join(keep) + "\n")
+    cut = finbench("status", "out", cwd=tmp_path)
+    assert "campaign not finished" in cut.stdout and "all gaits done" not in cut.stdout, cut.stdout
+    assert "finbench resume out" in cut.stdout
