@@ -36,6 +36,8 @@ def _cards(directory: Path) -> list[Path]:
         try:
             card = json.loads(p.read_bytes())
         except (OSError, ValueError):
+            if p.with_suffix(".pt").exists():  # a damaged card beside its weights: checked (and named) as a card
+                out.append(p)
             continue
         if isinstance(card, dict) and card.get("kind") == CARD_KIND:
             out.append(p)

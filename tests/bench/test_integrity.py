@@ -134,3 +134,21 @@ def test_a_fin_sim_start_failure_is_its_own_message_and_leaves_nothing(tmp_path:
     r = subprocess.run([sys.executable, "-m", "bench", "run", "c.toml", "--device", "sim://pdms-1-10?speed=nan",
                         "--out", "d", "--yes"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "bad speed 'nan'" in r.stderr and not (tmp_path / "d").exists()
+
+
+def test_verify_names_a_damaged_model_card(tmp_path: Path) -> None:
+    """A card that is no longer JSON (a flipped byte) beside its weights is named, not 'not a models folder'."""
+    from analysis.models.artifacts import save_model
+    from analysis.models.data import load_material
+    from analysis.models.training import TrainSettings, train
+    from tests.analysis.synthetic_dataset import write_synthetic_dataset
+
+    data = load_material(write_synthetic_dataset(tmp_path / "ds", material="rigid", seed=5, bins=8))
+    model, report = train(data, "linear", TrainSettings(), progress=False)
+    card = save_model(model, data, report, tmp_path / "models")
+    assert CliRunner().invoke(main, ["verify", str(tmp_path / "models")]).exit_code == 0
+    raw = bytearray(card.read_bytes())
+    raw[10] = 0xFF
+    card.write_bytes(raw)
+    r = CliRunner().invoke(main, ["verify", str(tmp_path / "models")])
+    assert r.exit_code != 0 and f"{card.name}: not a model card" in r.output and "nothing to verify" not in r.output
