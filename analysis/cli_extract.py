@@ -16,6 +16,7 @@ from analysis.dataset import (
     read_meta,
     repeatability,
     summary,
+    verify_dataset,
     write_dataset,
 )
 from analysis.extract import Settings
@@ -92,6 +93,11 @@ def show(directory: Path) -> None:
         repeats = repeatability(directory)
     except DatasetError as exc:
         raise click.ClickException(str(exc)) from None
+    problems = verify_dataset(directory)  # the tables the summary does not read are checked too
+    if problems:
+        for line in problems:
+            click.echo(f"changed: {line}", err=True)
+        raise click.ClickException(f"{len(problems)} table(s) of {directory} changed (listed above)")
     click.echo(table.to_string(float_format=lambda x: f"{x:.3f}"))
     click.echo("")
     if repeats.empty:

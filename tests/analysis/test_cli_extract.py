@@ -63,6 +63,11 @@ def test_dataset_show_and_missing_columns(tmp_path):
     assert CliRunner().invoke(main, ["extract", str(d), "-o", str(out)]).exit_code == 0
     res = CliRunner().invoke(main, ["dataset", "show", str(out)])
     assert res.exit_code == 0 and "pdms-1-10" in res.output and "thrust_max_n" in res.output
+    intact = (out / "histories.parquet").read_bytes()  # a table the summary does not read is verified too
+    (out / "histories.parquet").write_bytes(intact[: len(intact) // 2])
+    res = CliRunner().invoke(main, ["dataset", "show", str(out)])
+    assert res.exit_code != 0 and "histories.parquet: changed" in res.output and "thrust_max_n" not in res.output
+    (out / "histories.parquet").write_bytes(intact)
     gaits = pd.read_parquet(out / "gaits.parquet").drop(columns=["power_w"])
     gaits.to_parquet(out / "gaits.parquet")
     res = CliRunner().invoke(main, ["dataset", "show", str(out)])  # a table changed behind meta.json's back
