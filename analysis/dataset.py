@@ -64,7 +64,12 @@ def find_recordings(directories: Iterable[str | Path]) -> list[Path]:
         if d.is_file():
             out.append(d)
         elif d.is_dir():
-            out += sorted(p for p in d.glob("*.mcap") if not p.name.startswith("."))
+            found = sorted(p for p in d.glob("*.mcap") if not p.name.startswith("."))
+            merged = [p for p in found if is_merged(p)]
+            if merged and len(merged) < len(found):  # `finbench merge -o` into the folder: every gait twice
+                raise DatasetError(f"{merged[0]} is a merged campaign file beside gait recordings in {d}: extracting "
+                                   "both counts each gait twice; move it out of the folder, or extract it alone")
+            out += found
         else:
             raise DatasetError(f"{d}: no such campaign directory or recording")
     return out

@@ -36,6 +36,13 @@ def _live_view(out: Path, samples: int) -> Any:
 def _execute(action: Any, view: bool, out: Path, junit: Path | None = None, **kwargs: Any) -> None:
     from bench.transport import TransportError, open_link
 
+    if junit is not None:  # checked before the device is connected: a bad path must not cost a campaign
+        from bench.outputs import OutputError, check_output
+
+        try:
+            check_output(junit, "junit", "--junit", campaign=out)
+        except OutputError as exc:
+            raise click.ClickException(str(exc)) from None
     ui = TerminalUI()
     ui.install()
     observers: list[Any] = []

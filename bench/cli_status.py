@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -163,10 +164,10 @@ def _recording(path: Path) -> None:
                + ", ".join(f"{k} {v}" for k, v in sorted(rec.message_counts.items()) if v))
 
 
-def _seconds(rec: object) -> float:
+def _seconds(rec: Any) -> float:
     """Device time a recording spans: its samples' t_us span plus one sample period (the rate can change within
     a session's first gait, before CONFIGURE takes effect, so count / rate would be wrong)."""
-    t_us = getattr(rec, "t_us")
+    t_us = rec.t_us
     if len(t_us) == 0:
         return 0.0
     step = float(t_us[-1] - t_us[-2]) if len(t_us) > 1 else 0.0

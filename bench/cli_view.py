@@ -19,13 +19,20 @@ def view(path: Path, save: Path | None) -> None:
     from bench.live_view import has_display, view_recordings
     from domain.recording.reader import RecordingError
 
+    default = path / "campaign.rrd" if path.is_dir() else path.with_suffix(".rrd")
+    if save is not None or not has_display():
+        from bench.outputs import OutputError, check_output
+
+        try:
+            check_output(save or default, "rrd", "--save", owned=(default,))
+        except OutputError as exc:
+            raise click.ClickException(str(exc)) from None
     if path.is_dir():
         paths = campaign_recordings(path)
         if not paths:
             raise click.ClickException(f"{path}: no gait recordings to view; give a campaign directory or a .mcap")
-        default = path / "campaign.rrd"
     else:
-        paths, default = [path], path.with_suffix(".rrd")
+        paths = [path]
     if save is None and not has_display() and default.exists():
         raise click.ClickException(f"{default} exists and there is no display; pass --save {default} to replace "
                                    "it, or --save NEW.rrd")

@@ -200,6 +200,7 @@ def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path) -> 
     wall clock; `device_time` always), each gait's start a line of the /gait log, with the blueprint."""
     import rerun as rr
 
+    from domain.recording.merge import is_merged, read_merged
     from domain.recording.reader import read_recording
 
     rr.init("finbench-view")
@@ -214,7 +215,8 @@ def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path) -> 
     try:
         log_labels(rr)
         for path in paths:
-            _send_recording(rr, read_recording(path, validate=True))
+            for rec in read_merged(path) if is_merged(path) else [read_recording(path, validate=True)]:
+                _send_recording(rr, rec)
     finally:
         rr.disconnect()
         if tmp is not None and sys.exc_info()[0] is not None:

@@ -219,7 +219,7 @@ def _check_magic(path: Path, data: bytes | None = None) -> None:
     if tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC):
         raise RecordingError(
             f"{path}: truncated recording (the writer did not finish; re-run this gait); "
-            "read what was written with --recover"
+            "`finbench extract --recover` reads what was written"
         )
 
 
@@ -268,7 +268,10 @@ def _read_seeking(path: Path, col: _Collector, topics: list[str] | None, validat
         if summary.statistics is None:
             raise RecordingError(f"{path}: no message statistics in the summary (the writer did not finish); "
                                  "re-run this gait")
-        expected = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+        expected: dict[str, int] = {}  # per topic over its channels (a merged campaign file: one per gait)
+        for cid, n in summary.statistics.channel_message_counts.items():
+            topic = summary.channels[cid].topic
+            expected[topic] = expected.get(topic, 0) + n
         if {k: v for k, v in expected.items() if v} != col.counts:
             raise RecordingError(f"{path}: message counts differ from the summary ({col.counts} vs {expected}); "
                                  "the file is damaged: re-run this gait")

@@ -112,7 +112,8 @@ def test_resume_rewrites_it_and_a_bad_path_is_one_line(tmp_path: Path) -> None:
     assert next(iter(xml)).failures == 0
     r = finbench("status", "d", "--junit", str(tmp_path / "missing" / "x.xml"), cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr
-    assert r.stderr.strip().splitlines()[-1].startswith("Error: cannot write the JUnit file")
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("Error: cannot write") and str(tmp_path / "missing" / "x.xml") in last
 
 
 def test_a_replay_driven_ci_run(tmp_path: Path) -> None:
@@ -127,3 +128,38 @@ def test_a_replay_driven_ci_run(tmp_path: Path) -> None:
     xmlschema.XMLSchema(XSD).validate(tmp_path / "all.xml")
     assert sorted(s.name for s in JUnitXml.fromfile(str(tmp_path / "all.xml"))) == [
         "sample-rigid-backward", "sample-rigid-grid"]
+
+
+def test_outputs_that_hold_data_are_refused_before_anything_is_written(tmp_path: Path) -> None:
+    """--junit and view --save never replace a journal, a campaign file, a recording or a file of another kind,
+    nor write inside a campaign directory; a missing folder is refused before the device is connected."""
+    camp = tmp_path / "X"
+    camp.mkdir()
+    journal = camp / jn.JOURNAL_NAME
+    journal.write_text('{"kind": "header"}\n')
+    (tmp_path / "a.mcap").write_bytes(b"\x89MCAP0\r\nkeep")
+    (tmp_path / "b.mcap").write_bytes(b"\x89MCAP0\r\nfinished")
+    cfg = tmp_path / "one.toml"
+    cfg.write_text(CAMPAIGN)
+    cases = [
+        (("status", "X", "--junit", "X/journal.jsonl"), journal),
+        (("status", "X", "--junit", "X/new.xml"), camp / "new.xml"),
+        (("view", "X", "--save", "X/journal.jsonl"), journal),
+        (("view", "a.mcap", "--save", "b.mcap"), tmp_path / "b.mcap"),
+        (("run", "one.toml", "--out", "D", "--yes", "--junit", "one.toml"), cfg),
+        (("run", "one.toml", "--out", "D", "--yes", "--junit", "D/x.xml"), tmp_path / "D" / "x.xml"),
+        (("run", "one.toml", "--out", "D", "--yes", "--junit", "nodir/x.xml"), tmp_path / "nodir" / "x.xml"),
+    ]
+    for args, target in cases:
+        before = target.read_bytes() if target.exists() else None
+        r = finbench(*args, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 1 and len(lines) == 1 and lines[0].startswith("Error: "), (args, r.stderr)
+        assert str(args[-1]) in lines[0], (args, lines)
+        assert (target.read_bytes() if target.exists() else None) == before, args
+    assert not (tmp_path / "D").exists()  # refused before the campaign started
+    # a JUnit XML finbench wrote may be replaced (CI reruns write the same file)
+    r = finbench("status", str(SAMPLES), "--junit", "ok.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = finbench("status", str(SAMPLES), "--junit", "ok.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr

@@ -73,3 +73,34 @@ def test_merge_refuses_to_overwrite(tmp_path: Path) -> None:
     (tmp_path / "c").mkdir()
     r = finbench("merge", "c", "-o", "campaign.mcap", cwd=tmp_path)
     assert r.returncode == 1 and "exists" in r.stderr and (tmp_path / "campaign.mcap").read_bytes() == b"keep"
+
+
+def test_merge_outputs_and_merged_inputs_are_refused_and_merged_files_read_right(tmp_path: Path) -> None:
+    import shutil
+
+    campaign = run_campaign(tmp_path / "c", CAMPAIGN)
+    gaits = sorted(campaign.glob("*.mcap"))
+    for out, words in (("c/campaign.mcap", "inside"), ("m.txt", ".mcap"), ("", "file name")):
+        r = finbench("merge", "c", "-o", out, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 1 and len(lines) == 1 and words in lines[0], (out, r.stderr)
+    assert sorted(campaign.glob("*.mcap")) == gaits and not (tmp_path / "m.txt").exists()
+    r = finbench("merge", "c", "-o", "m1.mcap", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    # finbench's own readers take the merged file for what it is (one channel per topic per gait), not damaged
+    r = finbench("status", "m1.mcap", cwd=tmp_path)
+    assert r.returncode == 0 and f"merged campaign file (`finbench merge`) with {len(gaits)} gaits" in r.stdout
+    mm = tmp_path / "mm"
+    mm.mkdir()
+    shutil.copy(tmp_path / "m1.mcap", mm)
+    r = finbench("verify", "mm", cwd=tmp_path)
+    assert r.returncode == 0 and "damaged" not in r.stdout + r.stderr, r.stdout + r.stderr
+    r = finbench("view", "m1.mcap", "--save", "m1.rrd", cwd=tmp_path)
+    assert r.returncode == 0 and (tmp_path / "m1.rrd").read_bytes()[:4] == b"RRF2", r.stderr
+    # a merged file is no merge input, and beside the gait files it holds extraction refuses to count them twice
+    r = finbench("merge", "mm", "-o", "mmm.mcap", cwd=tmp_path)
+    assert r.returncode == 1 and "merged campaign file" in r.stderr and not (tmp_path / "mmm.mcap").exists()
+    for g in gaits:
+        shutil.copy(g, mm)
+    r = finbench("extract", "mm", "-o", "ds", cwd=tmp_path)
+    assert r.returncode != 0 and "twice" in r.stderr.strip().splitlines()[-1] and not (tmp_path / "ds").exists()
