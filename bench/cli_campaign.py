@@ -86,9 +86,12 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
         raise click.ClickException(str(exc)) from None
     actions = Counter(s.action for s in steps)
     outside = sum(not s.attainable for s in steps)
+    planned = pn.adaptive(config)
     click.echo(
         f"{path}: ok: campaign {config.campaign_id}, material {config.material}, fin {config.fin_id}, "
-        f"{len(steps)} gaits in {config.order} order ({outside} outside Eq. 1; policy {config.attainable_policy}: "
+        + (f"a table of {len(steps)} gaits for the {config.plan_strategy} plan to choose from" if planned else
+           f"{len(steps)} gaits in {config.order} order")
+        + f" ({outside} outside Eq. 1; policy {config.attainable_policy}: "
         + ", ".join(f"{n} {a}" for a, n in sorted(actions.items()))
         + ")"
     )
@@ -96,8 +99,9 @@ def check(path: Path, device: str | None, accept_calibration: bool) -> None:
         f"{calibration.created[:10]})"
     click.echo(f"calibration: {where or 'nominal scaling'}; device {url}"
                + (f": {board}" if board else " (not connected: give --device to check the calibration's board)"))
-    click.echo(estimate(config, steps, url).line())
-    if pn.adaptive(config):  # the planner measures a budget of these; its tank time scales with the gaits chosen
+    if not planned:  # a planned campaign's estimate is its budget's (below), not the whole table's
+        click.echo(estimate(config, steps, url).line())
+    if planned:  # the planner measures a budget of these; its tank time scales with the gaits chosen
         cands = pn.candidates(steps)
         budget = pn.budget_gaits(config, len(cands))
         full = estimate(config, cands, url).device_s

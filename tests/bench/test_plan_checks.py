@@ -88,3 +88,12 @@ def test_status_tells_an_unfinished_planned_campaign_from_a_finished_one(tmp_pat
     cut = finbench("status", "out", cwd=tmp_path)
     assert "campaign not finished" in cut.stdout and "all gaits done" not in cut.stdout, cut.stdout
     assert "finbench resume out" in cut.stdout
+
+
+def test_check_of_a_planned_campaign_gives_the_budget_estimate_not_the_whole_tables(tmp_path):
+    toml = _write(tmp_path, "rnd.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="random",
+                  plan="budget_gaits = 2")
+    r = finbench("campaign", "check", str(toml), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "a table of 4 gaits for the random plan to choose from" in r.stdout
+    assert "estimated tank time" not in r.stdout and "plan random: up to 2 of the 4 candidate gaits" in r.stdout
