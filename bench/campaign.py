@@ -223,7 +223,7 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         except (KeyError, IndexError, ValueError) as exc:
             raise CampaignError(f"{source}: checklist item {item!r} has a bad placeholder ({exc}); use {{fin_id}}, "
                                 "{material} or {operator} (double a literal brace: {{ }})") from None
-    return Campaign(
+    campaign = Campaign(
         campaign_id=r.string(c, "campaign.id", f"{material}-{fin_id}"),
         material=material,
         fin_id=fin_id,
@@ -264,6 +264,12 @@ def parse(text: str, source: str = "<campaign>", device_override: str | None = N
         source_path=source,
         source_text=text,
     )
+    if campaign.plan_strategy == "table":  # a budget or target set for a table campaign would be silently ignored
+        for key in ("budget_gaits", "budget_hours", "target_thrust_n", "target_power_w"):
+            if getattr(campaign, f"plan_{key}") != D[f"plan_{key}"]:
+                raise r.fail(f"plan.{key}", "applies to strategy 'adaptive' or 'random' only (plan.strategy is "
+                                            "'table', which measures every gait); set plan.strategy, or remove it")
+    return campaign
 
 
 #: grid key -> the device's (low, high) for it: protocol/definition.toml's SET_GAIT limits

@@ -97,3 +97,8 @@ def test_check_of_a_planned_campaign_gives_the_budget_estimate_not_the_whole_tab
     assert r.returncode == 0, r.stderr
     assert "a table of 4 gaits for the random plan to choose from" in r.stdout
     assert "estimated tank time" not in r.stdout and "plan random: up to 2 of the 4 candidate gaits" in r.stdout
+
+
+def test_a_budget_on_a_table_campaign_is_refused_not_ignored(tmp_path):
+    toml = _write(tmp_path, "tbl.toml", stroke="[15]", freq="[1.0]", strategy="table", plan="budget_gaits = 5")
+    _refused(finbench("campaign", "check", str(toml), cwd=tmp_path), "plan.budget_gaits", "strategy 'adaptive'")
