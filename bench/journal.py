@@ -157,6 +157,11 @@ def read(directory: str | Path) -> JournalState:
         elif kind == "plan":
             state.plans.append(record)
     if state is None:
+        kept = sorted(q.name for q in path.parent.glob("*.mcap"))
+        if kept:  # never advise a fresh start over finished recordings without saying so
+            raise JournalError(f"{path}: empty journal, beside {len(kept)} recording(s) ({kept[0]}, ...); restore the "
+                               "journal from a backup, or move the recordings aside before starting the campaign "
+                               "again into this directory")
         raise JournalError(f"{path}: empty journal; remove it and start the campaign again")
     state.torn_lines = torn
     return state

@@ -73,6 +73,15 @@ def test_missing_journal_is_a_clear_error(tmp_path: Path) -> None:
         jn.read(tmp_path)
 
 
+def test_an_empty_journal_beside_recordings_never_advises_a_fresh_start_alone(tmp_path: Path) -> None:
+    (tmp_path / jn.JOURNAL_NAME).write_text("")
+    with pytest.raises(jn.JournalError, match="empty journal; remove it"):
+        jn.read(tmp_path)
+    (tmp_path / "g0000_x.mcap").write_bytes(b"finished")
+    with pytest.raises(jn.JournalError, match=r"beside 1 recording\(s\) \(g0000_x.mcap, \.\.\.\); restore the journal"):
+        jn.read(tmp_path)
+
+
 def test_records_survive_a_kill_9_of_the_writer(tmp_path: Path) -> None:
     _new(tmp_path, 1000).close()
     code = (
