@@ -120,7 +120,25 @@ def _write_junit(directory: Path, path: Path) -> bool:
         raise click.ClickException(str(exc)) from None
     click.echo(f"JUnit XML: {path} ({len(campaigns)} campaign(s), {xml.tests} gaits, {xml.failures} failed, "
                f"{xml.skipped} skipped)", err=True)
-    return campaigns != [directory]
+    if campaigns == [directory]:
+        return False  # the summary below checks the files and exits 1 on a changed one
+    from bench.integrity import campaign_problems
+
+    damaged = []
+    for c in campaigns:
+        try:
+            problems = campaign_problems(c)
+        except jn.JournalError as exc:
+            problems = [str(exc)]
+        for line in problems:
+            click.echo(f"changed: {line}", err=True)
+        if problems:
+            damaged.append(str(c))
+    if damaged:
+        raise click.ClickException(f"{len(damaged)} of {len(campaigns)} campaign(s) have done recordings that differ "
+                                   f"from their journal ({', '.join(damaged)}; listed above); restore them from a "
+                                   "backup, or `finbench verify` to check again")
+    return True
 
 
 def _recording(path: Path) -> None:

@@ -1,7 +1,9 @@
 """JUnit XML of campaign results for CI (junitparser): one testsuite per campaign, one testcase per gait.
 
 A done gait passes; a failed one carries a <failure> with the journal's reason; a gait the attainable-region policy
-skipped, or one not run yet (a halted or stopped campaign), is <skipped> with why. The JUnit schema CI servers read
+skipped, or one not run yet (a halted or stopped campaign), is <skipped> with why; a done gait whose file is
+missing or differs from the journal's sha256 is a <failure> naming the file, one that cannot be extracted an
+<error>. A suite is named "CAMPAIGN_ID (FOLDER)". The JUnit schema CI servers read
 (Jenkins' junit-10.xsd, tests/bench/data/junit-10.xsd) has no properties on a testcase, so each done gait's QA flags
 (the extraction's, analysis.quality) are the suite property `qa_flags.GAIT_ID` and a line of the testcase's
 system-out. docs/viewing.md, "CI".
@@ -15,9 +17,11 @@ import tomllib
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from junitparser import Failure, JUnitXml, Skipped, TestCase, TestSuite
+from junitparser import Error, Failure, JUnitXml, Skipped, TestCase, TestSuite
 
 from bench import journal as jn
+from bench.integrity import FIX
+from domain.checksum import changed
 
 #: a recording's path -> its QA flag names (raises ValueError / OSError when the file cannot be extracted)
 QaFlags = Callable[[Path], list[str]]
@@ -56,7 +60,7 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
     state = jn.read(directory)
     h = state.header
     rate = _sample_rate(directory)
-    suite = TestSuite(str(h.get("campaign_id", directory.name)))
+    suite = TestSuite(suite_name(h, directory))
     suite.hostname = socket.gethostname()
     if h.get("created"):
         suite.timestamp = str(h["created"])[:19]
@@ -72,13 +76,20 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
     for e in sorted(state.gaits.values(), key=lambda e: e.index):
         case = TestCase(e.gait_id, classname, round(e.samples / rate, 3) if e.samples else 0.0)
         out = [f"state {e.state}, attempts {e.attempts}, samples {e.samples}, lost {e.samples_lost}"]
-        if e.state == "done":
+        problem = changed(directory / (e.file or f"{e.gait_id}.mcap"), e.sha256) if e.state == "done" else None
+        if problem is not None:  # journaled done, but the file is missing or differs: not a pass
+            out.append(f"file {e.file} sha256 {e.sha256}")
+            case.result = [Failure(f"{directory / (e.file or e.gait_id)}: {problem} against the campaign journal; "
+                                   f"{FIX}", "recording_damaged")]
+        elif e.state == "done":
             out.append(f"file {e.file} sha256 {e.sha256}")
             if qa_flags is not None and e.file:
                 try:
                     flags = qa_flags(directory / e.file)
                 except (ValueError, OSError) as exc:
                     flags = [f"not_extracted ({exc})"]
+                    case.result = [Error(f"{directory / e.file}: cannot be extracted: {str(exc).splitlines()[0]}",
+                                         "not_extracted")]
                 if flags:
                     suite.add_property(f"qa_flags.{e.gait_id}", ",".join(flags))
                 out.append("qa_flags: " + (",".join(flags) or "none"))
@@ -92,6 +103,11 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
         suite.add_testcase(case)
     suite.update_statistics()
     return suite
+
+
+def suite_name(header: dict, directory: Path) -> str:
+    """A testsuite's name: the campaign id and its folder (two folders of one campaign file stay apart)."""
+    return f"{header.get('campaign_id', directory.name)} ({directory})"
 
 
 def find_campaigns(root: str | Path) -> list[Path]:

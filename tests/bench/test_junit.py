@@ -62,7 +62,8 @@ def _check(xml_path: Path, out: Path) -> JUnitXml:
     xml = JUnitXml.fromfile(str(xml_path))
     suites = list(xml)
     state = jn.read(out)
-    suite = next(s for s in suites if s.name == state.header["campaign_id"])
+    cid = state.header["campaign_id"]
+    suite = next(s for s in suites if s.name in (f"{cid} ({out})", f"{cid} ({out.name})"))
     cases = {c.name: c for c in suite}
     assert set(cases) == set(state.gaits)
     for gait_id, entry in state.gaits.items():
@@ -127,7 +128,7 @@ def test_a_replay_driven_ci_run(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     xmlschema.XMLSchema(XSD).validate(tmp_path / "all.xml")
     assert sorted(s.name for s in JUnitXml.fromfile(str(tmp_path / "all.xml"))) == [
-        "sample-rigid-backward", "sample-rigid-grid"]
+        f"sample-rigid-backward ({SAMPLES})", f"sample-rigid-grid ({SAMPLES.parent / 'grid'})"]
 
 
 def test_outputs_that_hold_data_are_refused_before_anything_is_written(tmp_path: Path) -> None:
@@ -163,3 +164,31 @@ def test_outputs_that_hold_data_are_refused_before_anything_is_written(tmp_path:
     assert r.returncode == 0, r.stderr
     r = finbench("status", str(SAMPLES), "--junit", "ok.xml", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_damaged_or_missing_recording_fails_and_a_folder_of_campaigns_says_which(tmp_path: Path) -> None:
+    import shutil
+
+    shutil.copytree(SAMPLES.parent, tmp_path / "rigid")
+    back = tmp_path / "rigid" / "backward"
+    done = [e for e in jn.read(back).gaits.values() if e.state == "done"]
+    damaged, missing = back / done[0].file, back / done[1].file
+    data = bytearray(damaged.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    damaged.write_bytes(bytes(data))
+    missing.unlink()
+    r = finbench("status", "rigid", "--junit", "all.xml", cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("Error: 1 of 2 campaign(s)") and str(Path("rigid") / "backward") in last
+    assert "grid" not in last and r.stderr.count("changed: ") == 2
+    xml = JUnitXml.fromfile(str(tmp_path / "all.xml"))
+    xmlschema.XMLSchema(XSD).validate(tmp_path / "all.xml")
+    suites = {s.name: s for s in xml}
+    assert len(suites) == 2  # one per folder, named apart
+    cases = {c.name: c for c in suites[f"sample-rigid-backward ({Path('rigid') / 'backward'})"]}
+    for entry, path in ((done[0], damaged), (done[1], missing)):
+        (result,) = cases[entry.gait_id].result
+        assert isinstance(result, Failure) and str(path.relative_to(tmp_path)) in result.message, result.message
+    assert all(c.is_passed for name, c in cases.items() if name not in (done[0].gait_id, done[1].gait_id)
+               and jn.read(back).gaits[name].state == "done")
