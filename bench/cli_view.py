@@ -40,7 +40,7 @@ def view(path: Path, save: Path | None) -> None:
         for p in paths:
             check_recording(p)  # a done gait of a campaign directory: its sha256 in the journal
         out = view_recordings(paths, save, default)
-    except RecordingError as exc:
-        raise click.ClickException(str(exc)) from None
+    except (RecordingError, OSError) as exc:
+        raise click.ClickException(str(exc).splitlines()[0]) from None
     if out is not None:
         click.echo(f"wrote {out} ({len(paths)} recording(s)); open it with `rerun {out}`")

@@ -208,7 +208,11 @@ def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path) -> 
     if save is not None or not has_display():
         out = save or default_rrd
         tmp = out.with_name(f".{out.name}.{os.getpid()}.partial")  # issue 20: a damaged recording leaves no .rrd
-        rr.save(str(tmp), default_blueprint=blueprint())
+        try:
+            rr.save(str(tmp), default_blueprint=blueprint())
+        except RuntimeError as exc:  # rerun's "Failed to create file: Read-only file system ..."
+            raise OSError(f"cannot write {out}: {str(exc).split(',')[0]}; give --save a path in a writable folder"
+                          ) from None
     else:
         rr.spawn()
         rr.send_blueprint(blueprint())

@@ -85,4 +85,5 @@ def check_output(path: Path, kind: str, option: str, owned: tuple[Path, ...] = (
         raise OutputError(f"cannot write {path}: the folder {parent} does not exist; create it or give another "
                           f"{option} (nothing was written)")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write {path}: {parent} is not writable; give a writable {option} path")
+        raise OutputError(f"cannot write {path}: {parent} is not writable; give {option} a path in a writable "
+                          "folder")
