@@ -10,7 +10,7 @@ import can
 import click
 
 from bench.transport.can_bus import to_message
-from domain.recording.can_frames import CapturedFrame, read_can_frames
+from domain.recording.can_frames import CapturedFrame
 
 SUFFIXES = (".blf", ".asc")
 
@@ -44,9 +44,17 @@ def can_export(recording: Path | None, out: Path | None, dbc: Path | None, node:
         raise click.ClickException("nothing to write: give -o X.blf|X.asc (with RECORDING) and/or --dbc X.dbc")
     if out is not None and recording is None:
         raise click.ClickException("-o exports a recording's frames: give the RECORDING too")
-    for target in (out, dbc):
-        if target is not None and target.exists():
-            raise click.ClickException(f"{target} exists: choose another name (nothing overwritten)")
+    from bench.outputs import OutputError, check_output
+
+    try:
+        if out is not None:
+            check_output(out, "blf", "-o")
+        if dbc is not None:
+            check_output(dbc, "dbc", "--dbc")
+    except OutputError as exc:
+        raise click.ClickException(str(exc)) from None
+    if out is not None and out.suffix.lower() not in SUFFIXES:
+        raise click.ClickException(f"{out}: unsupported suffix (use {' or '.join(SUFFIXES)})")
     if out is not None:
         assert recording is not None
         _export(recording, out)
@@ -54,17 +62,48 @@ def can_export(recording: Path | None, out: Path | None, dbc: Path | None, node:
         _write_dbc(dbc, recording, node, fd, block_samples)
 
 
+def checked_frames(recording: Path) -> list[CapturedFrame]:
+    """The recording's CAN frames once its magic, CRCs and journal sha256 are checked (the reader's checks);
+    RecordingError (one line naming the file) otherwise. Each frame's timestamp is its MCAP log time: the device
+    timeline every other channel is on (format 2), not the host's receive time."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    from bench.integrity import check_recording
+    from domain.recording.can_frames import TOPIC, CanFrame
+    from domain.recording.reader import RecordingError, _check_magic, check_crcs
+
+    data = recording.read_bytes()
+    _check_magic(recording, data)
+    check_crcs(recording, data)
+    check_recording(recording)
+    out = []
+    try:
+        import io
+
+        for _, _, message in make_reader(io.BytesIO(data), validate_crcs=True).iter_messages(topics=[TOPIC]):
+            f = CanFrame.FromString(message.data)
+            out.append(CapturedFrame(message.log_time / 1e9, f.direction, f.can_id, bytes(f.data), f.fd))
+    except (McapError, ValueError) as exc:
+        raise RecordingError(f"{recording}: unreadable recording ({type(exc).__name__}: {exc}); "
+                             "re-record it") from None
+    return out
+
+
 def _export(recording: Path, out: Path) -> None:
-    frames = read_can_frames(recording)
+    from domain.recording.reader import RecordingError
+
+    try:
+        frames = checked_frames(recording)
+    except RecordingError as exc:
+        raise click.ClickException(str(exc).splitlines()[0]) from None
     if not frames:
         click.echo(f"{recording}: no CAN frames recorded (was it made over can://?)", err=True)
         sys.exit(2)
-    if out.suffix.lower() not in SUFFIXES:
-        raise click.ClickException(f"{out}: unsupported suffix (use {' or '.join(SUFFIXES)})")
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)  # -o newdir/x.blf makes newdir
         n = write_frames(frames, out)
     except OSError as exc:
+        out.unlink(missing_ok=True)
         raise click.ClickException(f"cannot write {out}: {exc.strerror or exc}; choose a writable -o path") from None
     click.echo(f"wrote {n} frames to {out}")
 
@@ -96,7 +135,6 @@ def _write_dbc(path: Path, recording: Path | None, node: int | None, fd: bool | 
 
             block_samples = int(json.loads(meta.get("campaign", "{}")).get("block_samples", 20) or 20)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(can_dbc.generate(node or 1, block_samples or 20, bool(fd)), encoding="utf-8")
     except OSError as exc:
         raise click.ClickException(f"cannot write {path}: {exc.strerror or exc}; give a writable --dbc path") from None

@@ -119,3 +119,34 @@ def test_the_dbc_decodes_recorded_frames_as_finbench_does(tmp_path: Path) -> Non
     period_ns = 1e9 / 200
     assert frames and min(samples) - 1e9 <= min(frames) and max(frames) <= max(samples) + 20 * period_ns
     assert max(frames) - min(frames) > 0.5 * (max(samples) - min(samples))  # spread over the gait, not bunched
+    # BLF export: each frame at its MCAP log time (the device timeline), not the host's receive time
+    r = _finbench("can-export", str(recording), "-o", "gait.blf", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import can
+
+    with can.BLFReader(str(tmp_path / "gait.blf")) as reader:
+        stamps = [f.timestamp for f in reader]
+    assert len(stamps) == len(frames)
+    assert np.allclose(sorted(stamps), sorted(t / 1e9 for t in frames), atol=2e-6)  # BLF keeps 10 us steps
+
+
+def test_bad_recordings_and_outputs_are_one_line_with_nothing_written(tmp_path: Path) -> None:
+    gait = sorted((Path(__file__).resolve().parents[2] / "recordings" / "rigid" / "backward").glob("*.mcap"))[0]
+    data = gait.read_bytes()
+    flipped = bytearray(data)
+    flipped[len(data) // 2] ^= 0x40
+    for name, content in (("empty.mcap", b""), ("truncated.mcap", data[: len(data) // 2]),
+                          ("magic.mcap", b"XXXXXXXX" + data[8:]), ("text.mcap", b"hello, not a recording\n" * 9),
+                          ("canflip.mcap", bytes(flipped))):
+        (tmp_path / name).write_bytes(content)
+        r = _finbench("can-export", name, "-o", "c.blf", cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 1 and len(lines) == 1 and name in lines[0], (name, r.stderr)
+        assert "--recover" not in lines[0] or "finbench extract --recover" in lines[0]
+        assert not (tmp_path / "c.blf").exists(), name
+    (tmp_path / "ok.mcap").write_bytes(data)
+    for args in (("ok.mcap", "-o", "nodir/x.blf"), ("--dbc", "nodir/x.dbc"), ("ok.mcap", "-o", "ok.mcap")):
+        r = _finbench("can-export", *args, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 1 and len(lines) == 1 and args[-1] in lines[0], (args, r.stderr)
+    assert not (tmp_path / "nodir").exists() and (tmp_path / "ok.mcap").read_bytes() == data
