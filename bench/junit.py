@@ -16,6 +16,7 @@ import socket
 import tomllib
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 from junitparser import Error, Failure, JUnitXml, Skipped, TestCase, TestSuite
 
@@ -23,8 +24,9 @@ from bench import journal as jn
 from bench.integrity import FIX
 from domain.checksum import changed
 
-#: a recording's path -> its QA flag names (raises ValueError / OSError when the file cannot be extracted)
-QaFlags = Callable[[Path], list[str]]
+#: a recording's path -> its QA flag names and the device seconds its samples span (raises ValueError / OSError
+#: when the file cannot be extracted)
+QaFlags = Callable[[Path], tuple[list[str], float]]
 
 
 class JUnitError(RuntimeError):
@@ -40,10 +42,20 @@ def analysis_qa_flags() -> QaFlags | None:
         return None
     from domain.recording.reader import read_recording
 
-    def flags(path: Path) -> list[str]:
-        return [f for f in extract.extract_gait(read_recording(path)).gait["flags"].split(",") if f]
+    def flags(path: Path) -> tuple[list[str], float]:
+        rec = read_recording(path)
+        return [f for f in extract.extract_gait(rec).gait["flags"].split(",") if f], span_s(rec.t_us)
 
     return flags
+
+
+def span_s(t_us: Any) -> float:
+    """Device seconds a gait's samples span (their t_us, plus one period): a session's first gait has samples at
+    the default rate before CONFIGURE took effect, so count / rate would be wrong."""
+    if len(t_us) == 0:
+        return 0.0
+    step = float(t_us[-1] - t_us[-2]) if len(t_us) > 1 else 0.0
+    return (float(t_us[-1] - t_us[0]) + step) / 1e6
 
 
 def _sample_rate(directory: Path) -> float:
@@ -85,7 +97,8 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
             out.append(f"file {e.file} sha256 {e.sha256}")
             if qa_flags is not None and e.file:
                 try:
-                    flags = qa_flags(directory / e.file)
+                    flags, seconds = qa_flags(directory / e.file)
+                    case.time = round(seconds, 3)
                 except (ValueError, OSError) as exc:
                     flags = [f"not_extracted ({exc})"]
                     case.result = [Error(f"{directory / e.file}: cannot be extracted: {str(exc).splitlines()[0]}",

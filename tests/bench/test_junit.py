@@ -100,6 +100,19 @@ def test_a_campaign_with_an_injected_fault_is_counted_gait_by_gait(tmp_path: Pat
     flagged = [k for k in props if k.startswith("qa_flags.")]
     assert all(k[len("qa_flags."):] in {e.gait_id for e in groups["done"]} for k in flagged)
     assert all("qa_flags:" in (c.system_out or "") for c in suite if c.is_passed)
+    # time: the device seconds the samples span (the session's first gait starts at 1 kHz, before CONFIGURE)
+    from bench.junit import span_s
+    from domain.recording.reader import read_recording
+
+    first = min(groups["done"], key=lambda e: e.index)
+    for c in suite:
+        entry = jn.read(tmp_path / "d").gaits[c.name]
+        if c.is_passed:
+            assert abs(c.time - span_s(read_recording(tmp_path / "d" / entry.file).t_us)) < 1e-3, c.name
+    case = next(c for c in suite if c.name == first.gait_id)
+    assert case.time < first.samples / 200 - 0.1  # count / rate would overstate it
+    r = finbench("status", str(tmp_path / "d" / first.file), cwd=tmp_path)
+    assert r.returncode == 0 and f"samples: {first.samples} ({case.time:.1f} s of device time)" in r.stdout, r.stdout
 
 
 def test_resume_rewrites_it_and_a_bad_path_is_one_line(tmp_path: Path) -> None:
