@@ -205,3 +205,28 @@ def test_a_damaged_or_missing_recording_fails_and_a_folder_of_campaigns_says_whi
         assert isinstance(result, Failure) and str(path.relative_to(tmp_path)) in result.message, result.message
     assert all(c.is_passed for name, c in cases.items() if name not in (done[0].gait_id, done[1].gait_id)
                and jn.read(back).gaits[name].state == "done")
+
+
+def test_a_killed_campaign_lists_the_gaits_not_run_as_skipped(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    shutil.copytree(SAMPLES, tmp_path / "k")
+    journal = tmp_path / "k" / jn.JOURNAL_NAME
+    lines = journal.read_text().splitlines()
+    first_done = next(i for i, line in enumerate(lines) if json.loads(line).get("state") == "done")
+    journal.write_text("\n".join(lines[:first_done + 1]) + "\n")  # killed right after the first gait finished
+    r = finbench("status", "k", "--junit", "k.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    xmlschema.XMLSchema(XSD).validate(tmp_path / "k.xml")
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "k.xml")))
+    state = jn.read(tmp_path / "k")
+    not_run = [g for g, e in state.gaits.items() if e.state not in jn.FINAL_STATES]
+    assert len(not_run) == len(state.gaits) - 1 >= 1
+    for case in suite:
+        if case.name in not_run:
+            (result,) = case.result
+            assert isinstance(result, Skipped) and result.type == "not_run", case.name
+        else:
+            assert case.is_passed
+    assert suite.skipped == len(not_run)
