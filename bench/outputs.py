@@ -82,8 +82,9 @@ def check_output(path: Path, kind: str, option: str, owned: tuple[Path, ...] = (
                           "overwritten)")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
-        raise OutputError(f"cannot write {path}: the folder {parent} does not exist; create it or give another "
-                          f"{option} (nothing was written)")
+        why = "is not a folder" if parent.exists() else "does not exist"
+        raise OutputError(f"cannot write {path}: the folder {parent} {why}; create it or give another {option} "
+                          "(nothing was written)")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write {path}: {parent} is not writable; give {option} a path in a writable "
                           "folder")

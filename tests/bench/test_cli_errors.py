@@ -64,14 +64,16 @@ def test_decode_into_a_closed_pipe_exits_quietly(tmp_path: Path, valid_vectors: 
     assert r.stderr == ""  # no traceback, no "cannot read FILE: Broken pipe", no "Exception ignored"
 
 
-def test_can_export_makes_the_folder_and_a_bad_path_is_one_line(tmp_path: Path) -> None:
+def test_can_export_refuses_a_missing_folder_and_a_bad_path_is_one_line(tmp_path: Path) -> None:
     recording = tmp_path / "capture.mcap"
     frames = [CapturedFrame(1.0 + i / 1000, "rx", 0x100 + i, bytes([i, 1, 2]), False) for i in range(5)]
     with open(recording, "wb") as fh:
         write_capture(fh, frames)
-    ok = finbench("can-export", str(recording), "-o", "newdir/sub/x.blf", cwd=tmp_path)
+    # a missing folder is refused, as merge refuses it (issue 19 review): no folder is made for a mistyped path
+    line = one_line(finbench("can-export", str(recording), "-o", "newdir/sub/x.blf", cwd=tmp_path))
+    assert "cannot write newdir/sub/x.blf" in line and "does not exist" in line and not (tmp_path / "newdir").exists()
+    ok = finbench("can-export", str(recording), "-o", "x.blf", cwd=tmp_path)
     assert ok.returncode == 0 and "wrote 5 frames" in ok.stdout, ok.stderr
-    assert (tmp_path / "newdir" / "sub" / "x.blf").stat().st_size > 0
     (tmp_path / "afile").write_text("not a folder")
     line = one_line(finbench("can-export", str(recording), "-o", "afile/x.asc", cwd=tmp_path))
     assert "cannot write afile/x.asc" in line
