@@ -509,10 +509,11 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
                      f"{f['random_at_budget_power']:.4f} W | {f['random_reach_thrust']:.0f} / "
                      f"{f['random_reach_power']:.0f} gaits | {duration(f['full_tank_s'])} -> "
                      f"{duration(f['adaptive_tank_s'])} ({duration(f['full_tank_s'] - f['adaptive_tank_s'])}) |")
+    cpu = (f"; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over {s['cpu_steps']} steps" if s["cpu_steps"]
+           else " (the sequences were cached by an earlier run: its CPU times are in that run's table)")
     lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
               f"{s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps "
-              f"on the loaded machine; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over "
-              f"{s['cpu_steps']} steps.", "",
+              f"on the loaded machine{cpu}.", "",
               f"![learning curves, {args.family}]({png_path(args.family).name})", "", end]
     text = DOC.read_text()
     block = "\n".join(lines)
