@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -10,6 +12,7 @@ import torch
 from analysis.dataset import DatasetError
 from analysis.models.data import load_material
 from analysis.models.training import TrainSettings, resample_histories, train
+from domain.checksum import sha256_of
 
 
 def _same_weights(a: torch.nn.Module, b: torch.nn.Module) -> bool:
@@ -77,5 +80,11 @@ def test_dataset_errors_name_the_file(tmp_path, dataset_dir):
     g = pd.read_parquet(dataset_dir / "gaits.parquet").drop(columns=["thrust_std_n"])
     (tmp_path / "bad").mkdir()
     g.to_parquet(tmp_path / "bad" / "gaits.parquet")
+    with pytest.raises(DatasetError, match="not a dataset \\(no meta.json\\)"):
+        load_material(tmp_path / "bad")
+    # a table written so, its checksum recorded: the columns are what is wrong
+    meta = json.loads((dataset_dir / "meta.json").read_text())
+    meta["tables"] = {"gaits": sha256_of(tmp_path / "bad" / "gaits.parquet")}
+    (tmp_path / "bad" / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(DatasetError, match="missing columns \\['thrust_std_n'\\]"):
         load_material(tmp_path / "bad")
