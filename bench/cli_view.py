@@ -17,6 +17,7 @@ def view(path: Path, save: Path | None) -> None:
     from bench.cli_merge import campaign_recordings
     from bench.integrity import check_recording
     from bench.live_view import has_display, view_recordings
+    from domain.calibration import CalibrationError
     from domain.recording.reader import RecordingError
 
     default = path / "campaign.rrd" if path.is_dir() else path.with_suffix(".rrd")
@@ -36,11 +37,27 @@ def view(path: Path, save: Path | None) -> None:
     if save is None and not has_display() and default.exists():
         raise click.ClickException(f"{default} exists and there is no display; pass --save {default} to replace "
                                    "it, or --save NEW.rrd")
+    skipped: list[str] | None = [] if path.is_dir() else None  # a campaign: a damaged gait is skipped, reported
     try:
+        kept = []
         for p in paths:
-            check_recording(p)  # a done gait of a campaign directory: its sha256 in the journal
-        out = view_recordings(paths, save, default)
-    except (RecordingError, OSError) as exc:
+            try:
+                check_recording(p)  # a done gait of a campaign directory: its sha256 in the journal
+                kept.append(p)
+            except RecordingError as exc:
+                if skipped is None:
+                    raise
+                skipped.append(str(exc).splitlines()[0])
+        if not kept:
+            raise RecordingError(f"{path}: every recording is damaged or changed (listed above); nothing to view")
+        out = view_recordings(kept, save, default, skipped)
+    except (RecordingError, CalibrationError, OSError) as exc:
+        for line in skipped or []:
+            click.echo(f"skipped {line}", err=True)
         raise click.ClickException(str(exc).splitlines()[0]) from None
+    for line in skipped or []:
+        click.echo(f"skipped {line}", err=True)
+    shown = len(paths) - len(skipped or [])
     if out is not None:
-        click.echo(f"wrote {out} ({len(paths)} recording(s)); open it with `rerun {out}`")
+        click.echo(f"wrote {out} ({shown} recording(s)" + (f"; {len(skipped)} damaged skipped, listed above"
+                                                             if skipped else "") + f"); open it with `rerun {out}`")

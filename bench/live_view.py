@@ -195,13 +195,17 @@ def view_recording(path: Path, save: Path | None = None) -> Path | None:
     return view_recordings([path], save or None, path.with_suffix(".rrd"))
 
 
-def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path) -> Path | None:
+def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path,
+                    skipped: list[str] | None = None) -> Path | None:
     """`finbench view FILE.mcap | CAMPAIGN_DIR`: every recording on one timeline (format 2: `time`, the session's
-    wall clock; `device_time` always), each gait's start a line of the /gait log, with the blueprint."""
+    wall clock; `device_time` always), each gait's start a line of the /gait log, with the blueprint.
+
+    With `skipped` (a campaign directory's view), a damaged recording is skipped and its one-line reason appended
+    there (issue 20: the rest is shown); without it, or when every recording is damaged, RecordingError ends it."""
     import rerun as rr
 
     from domain.recording.merge import is_merged, read_merged
-    from domain.recording.reader import read_recording
+    from domain.recording.reader import RecordingError, read_recording
 
     rr.init("finbench-view")
     out = tmp = None
@@ -218,9 +222,18 @@ def view_recordings(paths: list[Path], save: Path | None, default_rrd: Path) -> 
         rr.send_blueprint(blueprint())
     try:
         log_labels(rr)
+        shown = 0
         for path in paths:
-            for rec in read_merged(path) if is_merged(path) else [read_recording(path, validate=True)]:
+            try:
+                recs = read_merged(path) if is_merged(path) else [read_recording(path, validate=True)]
+            except RecordingError as exc:
+                if skipped is None or (shown == 0 and path == paths[-1]):
+                    raise
+                skipped.append(str(exc).splitlines()[0])
+                continue
+            for rec in recs:
                 _send_recording(rr, rec)
+            shown += 1
     finally:
         rr.disconnect()
         if tmp is not None and sys.exc_info()[0] is not None:

@@ -59,8 +59,14 @@ class Calibration:
         """From the JSON form (a recording's `calibration` metadata); no channels: the nominal scaling."""
         if "channels" not in doc:
             return nominal()
-        return cls({k: ChannelCal(**v) for k, v in doc["channels"].items()}, doc.get("source", "nominal"),
-                   doc.get("created", ""), doc.get("device_id", ""), doc.get("notes", {}))
+        units = {c.field: c.unit for c in CHANNELS}  # a channel written without its unit (older writers) gets it here
+        try:
+            channels = {k: ChannelCal(**{"unit": units.get(k, ""), **v}) for k, v in doc["channels"].items()}
+        except (TypeError, AttributeError) as exc:
+            raise CalibrationError(f"calibration of the wrong shape ({exc}); each channel needs gain and offset"
+                                   ) from None
+        return cls(channels, doc.get("source", "nominal"), doc.get("created", ""), doc.get("device_id", ""),
+                   doc.get("notes", {}))
 
     def age_days(self, now: dt.datetime) -> float:
         """Days since it was made (nominal: infinitely old is wrong, so 0: it never goes stale)."""

@@ -62,6 +62,15 @@ def test_a_changed_campaign_file_is_named_everywhere(tmp_path: Path) -> None:
     assert r.exit_code == 0 and f"skipped {victim}" in r.output and "2 gaits" in r.output  # the rest extracted
     r = CliRunner().invoke(main, ["extract", str(d), "-o", str(tmp_path / "ds2"), "--strict", "--workers", "1"])
     assert r.exit_code != 0 and "1 recording(s) skipped (--strict)" in r.output
+    # view of the campaign: the changed gait skipped and named, the other two shown
+    r = subprocess.run([sys.executable, "-m", "bench", "view", str(d), "--save", str(tmp_path / "c.rrd")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and f"skipped {victim}" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "(2 recording(s); 1 damaged skipped" in r.stdout and (tmp_path / "c.rrd").stat().st_size > 0
+    # a single damaged file given alone is still refused in one line
+    r = subprocess.run([sys.executable, "-m", "bench", "view", str(victim), "--save", str(tmp_path / "v.rrd")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and victim.name in r.stderr and not (tmp_path / "v.rrd").exists()
 
 
 def test_a_damaged_recording_is_one_line_never_a_traceback(tmp_path: Path) -> None:
