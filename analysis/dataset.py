@@ -169,10 +169,12 @@ def assign_runs(rows: list[GaitRows]) -> dict[str, dict[str, object]]:
         for r in members:
             stamp = str(r.gait.get("start_time", ""))
             fingerprint = (campaign_id, str(r.gait["gait_id"]), stamp)
-            if stamp and fingerprint in seen and seen[fingerprint] != folder:
-                raise DatasetError(f"{seen[fingerprint]} and {folder} hold the same campaign {campaign_id} (gait "
+            # a merged campaign file is named itself, not the folder it lies in
+            where = str(Path(r.path)) if r.path and is_merged(Path(r.path)) else folder
+            if stamp and fingerprint in seen and seen[fingerprint] != where:
+                raise DatasetError(f"{seen[fingerprint]} and {where} hold the same campaign {campaign_id} (gait "
                                    f"{r.gait['gait_id']} recorded at {stamp} is in both): give it once")
-            seen[fingerprint] = folder
+            seen[fingerprint] = where
         date = _first_time(members)[:10] or "undated"
         key, n = f"{campaign_id} {date}", 2
         while key in runs:

@@ -104,3 +104,7 @@ def test_merge_outputs_and_merged_inputs_are_refused_and_merged_files_read_right
         shutil.copy(g, mm)
     r = finbench("extract", "mm", "-o", "ds", cwd=tmp_path)
     assert r.returncode != 0 and "twice" in r.stderr.strip().splitlines()[-1] and not (tmp_path / "ds").exists()
+    # the campaign given twice, as its folder and as its merged file: the refusal names the file, not its folder
+    r = finbench("extract", "c", "m1.mcap", "-o", "ds2", cwd=tmp_path)
+    last = r.stderr.strip().splitlines()[-1]
+    assert r.returncode != 0 and last.startswith("Error: m1.mcap and ") and "give it once" in last, r.stderr
