@@ -21,6 +21,7 @@ from typing import Any
 from junitparser import Error, Failure, JUnitXml, Skipped, TestCase, TestSuite
 
 from bench import journal as jn
+from bench import planner as pn
 from bench.integrity import FIX
 from domain.checksum import changed
 
@@ -80,7 +81,9 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
         if h.get(key):
             suite.add_property(key, str(h[key]))
     suite.add_property("directory", str(directory))
-    suite.add_property("complete", str(state.complete).lower())
+    planned = bool(h.get("strategy"))  # an adaptive / random plan: complete only once the planner has stopped
+    complete = state.complete and (not planned or pn.finished(state))
+    suite.add_property("complete", str(complete).lower())
     if state.sessions:
         last = state.sessions[-1]
         suite.add_property("last_session_event", f"{last.get('event', '')} {last.get('reason', '')}".strip())
@@ -114,6 +117,13 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
             case.result = [Skipped(f"not run: {e.reason or e.state}", "not_run")]
         case.system_out = "\n".join(out)
         suite.add_testcase(case)
+    if planned and not pn.finished(state):  # the budget's gaits the planner has not chosen yet have no id
+        left = max(0, int(h.get("budget_gaits", 0)) - len(pn.plan_records(state, "measured")))
+        if left:
+            case = TestCase(f"remaining budget ({left} gaits)", classname, 0.0)
+            case.result = [Skipped(f"not run: {left} gaits of the {h.get('strategy')} plan's budget not chosen yet "
+                                   f"(campaign not finished; `finbench resume {directory}` continues)", "not_run")]
+            suite.add_testcase(case)
     suite.update_statistics()
     return suite
 

@@ -102,3 +102,28 @@ def test_check_of_a_planned_campaign_gives_the_budget_estimate_not_the_whole_tab
 def test_a_budget_on_a_table_campaign_is_refused_not_ignored(tmp_path):
     toml = _write(tmp_path, "tbl.toml", stroke="[15]", freq="[1.0]", strategy="table", plan="budget_gaits = 5")
     _refused(finbench("campaign", "check", str(toml), cwd=tmp_path), "plan.budget_gaits", "strategy 'adaptive'")
+
+
+def test_junit_of_an_unfinished_planned_campaign_lists_the_remaining_budget(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    toml = _write(tmp_path, "rnd.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="random",
+                  plan="budget_gaits = 3")
+    assert finbench("run", str(toml), "--out", "out", "--yes", cwd=tmp_path).returncode == 0
+    journal = tmp_path / "out" / "journal.jsonl"
+    lines = journal.read_text().splitlines()
+    # cut the journal after the first measured gait (the crash point of a kill -9): 2 of the budget left
+    recs = [json.loads(x) for x in lines]
+    first = next(i for i, r in enumerate(recs) if r.get("type") == "plan" and r.get("event") == "measured")
+    journal.write_text("\n".join(lines[:first + 1]) + "\n")
+    r = finbench("status", "out", "--junit", "j.xml", cwd=tmp_path)
+    root = ET.parse(tmp_path / "j.xml").getroot()
+    suite = root if root.tag == "testsuite" else root.find("testsuite")
+    props = {p.get("name"): p.get("value") for p in suite.iter("property")}
+    names = [c.get("name") for c in suite.iter("testcase")]
+    assert props["complete"] == "false" and "remaining budget (2 gaits)" in names, (names, r.stdout)
+    left = next(c for c in suite.iter("testcase") if c.get("name") == "remaining budget (2 gaits)")
+    assert left.find("skipped").get("type") == "not_run"
+    import xmlschema
+
+    xmlschema.XMLSchema(Path(__file__).with_name("data") / "junit-10.xsd").validate(tmp_path / "j.xml")
