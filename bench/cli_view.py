@@ -52,11 +52,10 @@ def view(path: Path, save: Path | None) -> None:
             raise RecordingError(f"{path}: every recording is damaged or changed (listed above); nothing to view")
         out = view_recordings(kept, save, default, skipped)
     except (RecordingError, CalibrationError, OSError) as exc:
+        raise click.ClickException(str(exc).splitlines()[0]) from None
+    finally:  # the skipped gaits are named whether the view was written or not
         for line in skipped or []:
             click.echo(f"skipped {line}", err=True)
-        raise click.ClickException(str(exc).splitlines()[0]) from None
-    for line in skipped or []:
-        click.echo(f"skipped {line}", err=True)
     shown = len(paths) - len(skipped or [])
     if out is not None:
         click.echo(f"wrote {out} ({shown} recording(s)" + (f"; {len(skipped)} damaged skipped, listed above"

@@ -8,6 +8,17 @@ import subprocess
 from bench.transport.base import TransportError
 
 
+def stop_process(process: subprocess.Popen, timeout_s: float = 5.0) -> None:  # type: ignore[type-arg]
+    """Terminate a child process, kill it if it has not exited within `timeout_s`, and reap it."""
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
 class PortProcess:
     """Starts `args`, waits up to 10 s for its `PORT /dev/pts/N` line, and stops it (terminate, then kill)."""
 
@@ -43,13 +54,7 @@ class PortProcess:
 
     def stop(self) -> None:
         """Terminates the process (kills it if it does not exit within 5 s) and closes its pipes."""
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+        stop_process(self.process)
         for stream in (self.process.stdin, self.process.stdout, self.process.stderr):
             if stream:
                 stream.close()

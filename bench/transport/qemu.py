@@ -29,6 +29,7 @@ import tty
 from pathlib import Path
 
 from bench.transport.base import Link, TransportError
+from bench.transport.child import stop_process
 from bench.transport.faults import FAULT_OPTIONS, FaultSpec, open_with_faults, parse_fault_options
 from bench.transport.url import DeviceUrl
 from domain import materials
@@ -199,13 +200,7 @@ class QemuLink(Link):
         return len(data)
 
     def close(self) -> None:
-        if self._process.poll() is None:
-            self._process.terminate()
-            try:
-                self._process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self._process.kill()
-                self._process.wait()
+        stop_process(self._process)
         if self._master >= 0:
             os.close(self._master)
             self._master = -1

@@ -164,6 +164,18 @@ def _running(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+def _orphans_after_kill(sims: list[int]) -> list[int]:
+    """The fin-sim PIDs still running 5 s after their parent was killed; each is then killed (ours, by PID: none is
+    left for the next trial)."""
+    deadline = time.monotonic() + 5
+    while any(_running(p) for p in sims) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = [p for p in sims if _running(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    return left
+
+
 def test_kill_before_hello_leaves_no_fin_sim(tmp_path: Path, figures: dict[str, Any]) -> None:
     if not (ROOT / "firmware" / "build" / "fin-sim").exists():
         pytest.fail("fin-sim is not built: `make -C firmware host`")
@@ -180,13 +192,7 @@ def test_kill_before_hello_leaves_no_fin_sim(tmp_path: Path, figures: dict[str, 
         run.communicate()
         assert sims, "fin-sim was never started"
         killed += 1
-        deadline = time.monotonic() + 5
-        while any(_running(p) for p in sims) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        left = [p for p in sims if _running(p)]
-        orphans += left
-        for p in left:
-            os.kill(p, signal.SIGKILL)  # ours, by PID: do not leave it for the next trial
+        orphans += _orphans_after_kill(sims)
     _record(figures, "kill_before_hello", {"kills": killed, "orphans": len(orphans)})
     assert not orphans, f"fin-sim still running after its parent was killed: PIDs {orphans}"
 
@@ -204,12 +210,6 @@ def test_kill_mid_run_leaves_no_fin_sim(tmp_path: Path, figures: dict[str, Any])
         run.communicate()
         assert sims, "no fin-sim child while the run was active"
         killed += 1
-        deadline = time.monotonic() + 5
-        while any(_running(p) for p in sims) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        left = [p for p in sims if _running(p)]
-        orphans += left
-        for p in left:
-            os.kill(p, signal.SIGKILL)
+        orphans += _orphans_after_kill(sims)
     _record(figures, "kill_mid_run", {"kills": killed, "orphans": len(orphans)})
     assert not orphans, f"fin-sim still running after its parent was killed mid-run: PIDs {orphans}"
