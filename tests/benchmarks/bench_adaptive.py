@@ -83,6 +83,7 @@ stroke_amplitude_deg = {stroke}
 pitch_amplitude_deg = {pitch}
 frequency_hz = {freq}
 stroke_pitch_offset_deg = {offset}
+directions = {directions}
 [plan]
 strategy = "adaptive"
 """
@@ -102,10 +103,12 @@ class QuietUI:
     def close(self) -> None: ...
 
 
-def campaign(material: str, grid: dict[str, list[float]], what: str) -> cp.Campaign:
+def campaign(material: str, grid: dict[str, list[float]], what: str, twins: bool = False) -> cp.Campaign:
+    """The benchmark's campaign on `grid`: forward gaits, or (twins) each forward gait and its backward twin."""
+    directions = '["forward", "backward"]' if twins else '["forward"]'
     text = CAMPAIGN.format(material=material, what=what, stroke=grid["stroke_amplitude_deg"],
                            pitch=grid["pitch_amplitude_deg"], freq=grid["frequency_hz"],
-                           offset=grid["stroke_pitch_offset_deg"])
+                           offset=grid["stroke_pitch_offset_deg"], directions=directions)
     return cp.parse(text, f"<bench_adaptive {material} {what}>")
 
 
@@ -154,36 +157,45 @@ def measured_values(out: Path, steps: list[cp.GaitStep]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def eval_gaits(n: int, seed: int = EVAL_SEED) -> list[Gait]:
-    """`n` random attainable gaits from the continuous space the table spans (Eq. 1), forward; none on the table
-    (a continuous draw meets a table value with probability 0; checked)."""
+def eval_gaits(n: int, seed: int = EVAL_SEED, twins: bool = False) -> list[Gait]:
+    """`n` random attainable gaits from the continuous space the table spans (Eq. 1); none on the table (a
+    continuous draw meets a table value with probability 0; checked). Forward, or (twins: a table of forward gaits
+    and backward twins) forward and backward alternately, half each as in the table; the same draws either way."""
     rng = np.random.Generator(np.random.PCG64(seed))
     out = []
     while len(out) < n:
         f = rng.uniform(0.75, 2.0)
         g = Gait(round(f, 4), round(rng.uniform(0, min(55.0, 97 - 30 * f)), 3),
-                 round(rng.uniform(0, min(55.0, 75 - 26 * f)), 3), round(rng.uniform(-22.5, 45.0), 3), 0)
+                 round(rng.uniform(0, min(55.0, 75 - 26 * f)), 3), round(rng.uniform(-22.5, 45.0), 3),
+                 len(out) % 2 if twins else 0)
         if g.attainable and g.frequency_hz not in cp.PAPER_GRID["frequency_hz"]:
             out.append(g)
     return out
 
 
-def pool(material: str, cache: Path, grid: dict[str, list[float]], n_eval: int) -> tuple[cp.Campaign, pd.DataFrame,
-                                                                                       pd.DataFrame, float]:
+def parts(twins: bool) -> tuple[str, str]:
+    """The cache folders (under --cache/FIN) of the candidate table and the evaluation set."""
+    return ("table_twins", "eval_twins") if twins else ("table", "eval")
+
+
+def pool(material: str, cache: Path, grid: dict[str, list[float]], n_eval: int,
+         twins: bool) -> tuple[cp.Campaign, pd.DataFrame, pd.DataFrame, float]:
     """The fin's measured candidate table and evaluation set (measured once, cached), and the wall seconds."""
     t0 = time.perf_counter()
-    c = campaign(material, grid, "table")
+    table_part, eval_part = parts(twins)
+    c = campaign(material, grid, "table", twins)
     steps = candidates(cp.plan(c))
-    run_steps(c, steps, cache / material / "table")
-    table = measured_values(cache / material / "table", steps)
-    e = campaign(material, grid, "eval")
-    eval_steps = [cp.GaitStep(i, g, g, g.attainable, "run", "run") for i, g in enumerate(eval_gaits(n_eval))]
-    run_steps(e, eval_steps, cache / material / "eval")
-    builds = {part: firmware_builds(cache / material / part) for part in ("table", "eval")}
-    if len(builds["table"] | builds["eval"]) != 1:  # a plant rebuilt between the two: the pool does not compare
+    run_steps(c, steps, cache / material / table_part)
+    table = measured_values(cache / material / table_part, steps)
+    e = campaign(material, grid, "eval", twins)
+    eval_steps = [cp.GaitStep(i, g, g, g.attainable, "run", "run")
+                  for i, g in enumerate(eval_gaits(n_eval, twins=twins))]
+    run_steps(e, eval_steps, cache / material / eval_part)
+    builds = {part: firmware_builds(cache / material / part) for part in (table_part, eval_part)}
+    if len(builds[table_part] | builds[eval_part]) != 1:  # a plant rebuilt between the two: the pool does not compare
         raise SystemExit(f"{material}: the table and the evaluation set were measured on different fin-sim builds "
                          f"({builds}); measure both on one build (a fresh --cache, the tree not rebuilt meanwhile)")
-    return c, table, measured_values(cache / material / "eval", eval_steps), time.perf_counter() - t0
+    return c, table, measured_values(cache / material / eval_part, eval_steps), time.perf_counter() - t0
 
 
 def firmware_builds(out: Path) -> set[str]:
@@ -264,7 +276,7 @@ def gp_score(train_rows: pd.DataFrame, evaluation: pd.DataFrame) -> tuple[float,
     return out[0], out[1]
 
 
-def dense_step(material: str, cache: Path, measured: int = 215) -> dict[str, float]:
+def dense_step(material: str, cache: Path, twins: bool, measured: int = 215) -> dict[str, float]:
     """One acquisition step with the paper's dense grid (448,448 gaits) as the candidates, after `measured` gaits
     (the seed design, then random candidates) whose values come from GPs fitted on the fin's measured table (a
     smooth stand-in truth: only the timing is the point). Returns the seconds of set-up and of the step."""
@@ -279,7 +291,8 @@ def dense_step(material: str, cache: Path, measured: int = 215) -> dict[str, flo
     steps = candidates(cp.plan(c))
     planner = AdaptivePlanner(c, steps)
     setup_s = time.perf_counter() - t0
-    table = pd.DataFrame(json.loads((cache / material / "table" / "values.json").read_text()))
+    table = pd.DataFrame(json.loads((cache / material / parts(twins)[0] / "values.json").read_text()))
+    table = table[table.direction == 0]  # the dense grid is forward, as domain.tables.dense_grid
     cols = ["frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg"]
     x = (table[cols].to_numpy(np.float64) - LOWER) / (UPPER - LOWER)
     truth = {o: GP(None, False).fit(x, np.zeros(len(x), int), table[o].to_numpy(), table[f"{o}_se"].to_numpy())
@@ -331,7 +344,11 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=ROOT / "build" / "bench_adaptive")
     ap.add_argument("--out", type=Path, default=None, help="results.json here (default: the cache)")
     ap.add_argument("--write-docs", action="store_true")
-    ap.add_argument("--short", action="store_true", help="1 fin, 1 seed, a 54-gait table, 40 evaluation gaits")
+    ap.add_argument("--table", choices=("twins", "forward"), default="twins",
+                    help="candidates: the paper's 864 gaits and their backward twins (1,728, the issue's default), "
+                         "or the 864 forward gaits")
+    ap.add_argument("--short", action="store_true",
+                    help="1 fin, 1 seed, a 54-gait forward table, 40 evaluation gaits")
     ap.add_argument("--dense", action="store_true", help="time one step with the 448,448-gait dense grid as candidates")
     ap.add_argument("--pool-only", action="store_true", help="only measure (and cache) the tables and evaluation sets")
     args = ap.parse_args()
@@ -342,10 +359,11 @@ def main() -> None:
     fins = args.fins.split(",")
     if args.short:
         grid, fins, args.seeds, args.eval, args.seed_gaits = SHORT_GRID, fins[:1], 1, 40, 6
+        args.table = "forward"
         args.max_epochs = args.max_epochs or 200
     out = args.out or args.cache
     if args.dense:
-        r = dense_step(fins[0], args.cache)
+        r = dense_step(fins[0], args.cache, args.table == "twins")
         print(f"dense grid: one acquisition step over {r['candidates']:,} candidates after {r['measured']} gaits: "
               f"{r['step_s']:.1f} s wall, {r['step_cpu_s']:.1f} s CPU (set-up: plan and planner "
               f"{r['setup_s']:.1f} s, once per campaign); load average "
@@ -356,7 +374,7 @@ def main() -> None:
     results: dict[str, dict] = {}
     all_times: list[float] = []
     for fin in fins:
-        c, table, evaluation, pool_s = pool(fin, args.cache, grid, args.eval)
+        c, table, evaluation, pool_s = pool(fin, args.cache, grid, args.eval, args.table == "twins")
         if args.pool_only:
             print(f"{fin}: {len(table)} + {len(evaluation)} gaits measured ({pool_s:.0f} s)", flush=True)
             continue
@@ -364,7 +382,9 @@ def main() -> None:
         print(f"== {fin}: table {n_table} gaits, evaluation {len(evaluation)} gaits (measured on sim:// or cached: "
               f"{pool_s:.0f} s)", flush=True)
         budget = math.ceil(n_table / 4)
-        fin_cache = args.cache / fin / f"results_{args.family}_{args.seeds}_{args.max_epochs}_{args.eval}.json"
+        tag = f"{args.table}_{args.seed_gaits}"
+        fin_cache = (args.cache / fin / f"results_{args.family}_{args.seeds}_{args.max_epochs}_{args.eval}_"
+                                        f"{tag}.json")
         if fin_cache.exists() and not args.short:
             results[fin] = json.loads(fin_cache.read_text())
             print(f"  results cached in {fin_cache}", flush=True)
@@ -372,10 +392,11 @@ def main() -> None:
         a_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in ADAPTIVE_POINTS} | {budget})
         r_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in RANDOM_POINTS})
         rows, saved, times_fin = [], [], []
+        full_gp: tuple[float, float] | None = None
         steps = candidates(cp.plan(c))
         for seed in range(args.seeds):
             t0 = time.perf_counter()
-            seq_cache = args.cache / fin / f"adaptive_seed{seed}_{budget}_{args.seed_gaits}.json"
+            seq_cache = args.cache / fin / f"adaptive_{tag}_seed{seed}_{budget}.json"
             if seq_cache.exists() and not args.short:
                 order, times = json.loads(seq_cache.read_text())
                 chosen = [steps[i] for i in order]
@@ -391,7 +412,11 @@ def main() -> None:
             for name, seq, points in (("adaptive", order, a_points), ("random", r_order, r_points),
                                       ("full", list(range(n_table)), [n_table])):
                 for n in points:
-                    gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
+                    if name == "full" and full_gp is not None:  # the GP's fit does not depend on the seed
+                        gt, gp = full_gp
+                    else:
+                        gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
+                        full_gp = (gt, gp) if name == "full" else full_gp
                     t, p = (gt, gp) if args.family == "gp" else score(fin, table.iloc[seq[:n]], evaluation,
                                                                       args.family, seed, args.max_epochs)
                     rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p,
