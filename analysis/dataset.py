@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.extract import GaitRows, Settings, _means, extract_gait
+from analysis.extract import GaitRows, Settings, _means, extract_gait, retain_freed_memory
 from analysis.quality import FLAG_NAMES
 from bench.integrity import check_recording
 from domain.checksum import IntegrityError, sha256_of, verify_file
@@ -127,6 +127,7 @@ def extract_all(
 ) -> tuple[list[GaitRows], ExtractReport]:
     """Extract every recording, in parallel over processes; unusable files are reported and skipped."""
     settings = settings or Settings()
+    retain_freed_memory()  # before the pool forks: the workers inherit it
     report = ExtractReport()
     rows: list[GaitRows] = []
     jobs = [(str(p), settings, recover) for p in paths]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,6 +20,28 @@ from domain.recording.reader import Recording
 
 GAIT_KEYS = GAIT_COLUMNS[:4]  #: the continuous gait columns (direction is read apart)
 _STD_NAMES = {"thrust_n": "thrust_std_n", "lift_n": "lift_std_n", "side_n": "side_std_n", "power_w": "power_std_w"}
+#: glibc mallopt parameters (malloc.h) and the values retain_freed_memory sets
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_FROM, _TRIM_FROM = 32 << 20, 64 << 20
+_retained: bool | None = None
+
+
+def retain_freed_memory() -> bool:
+    """Let this process reuse the memory it frees (glibc's malloc: arrays under 32 MB come from the heap, not a fresh
+    mmap each, and the heap keeps up to 64 MB free instead of returning it). Extraction makes and frees ~10 MB of
+    numpy arrays per gait; by default glibc hands most of them back and every later page is a page fault, ~35 % of
+    extraction's CPU on the shared machine (issue 22, docs/performance.md). Once per process; left alone where the
+    user set MALLOC_* variables or malloc is not glibc's. True when set."""
+    global _retained
+    if _retained is None:
+        _retained = False
+        if not any(k.startswith("MALLOC_") for k in os.environ):
+            try:
+                mallopt = ctypes.CDLL(None).mallopt
+            except (OSError, AttributeError):  # not glibc (macOS, Windows)
+                return False
+            _retained = bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_FROM)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_FROM))
+    return _retained
 
 
 @dataclass(frozen=True)

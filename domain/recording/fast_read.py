@@ -151,15 +151,76 @@ class _Layout:
     packed: dict[str, tuple[int, int, int]]
 
 
-def _layout(vals: np.ndarray, vstart: np.ndarray, ends: np.ndarray, f: int, last: int, end_byte: int,
-            fields: dict[int, tuple[str, int, bool]]) -> _Layout:
-    """Walk one message's varints [f, last) (its bytes end at end_byte)."""
+@dataclass
+class Varints:
+    """Every varint of a byte stream: `vals` each one's value as uint32, exact for varints of up to 3 bytes (every
+    sample value, tag and length); `ends` the byte index of each one's last byte; `long` the indexes of the longer
+    ones (device times, sample indexes) and `long_vals` their exact values (uint64)."""
+
+    vals: np.ndarray
+    ends: np.ndarray
+    long: np.ndarray
+    long_vals: np.ndarray
+
+    def value(self, i: int) -> int:
+        """The exact value of varint i."""
+        j = int(np.searchsorted(self.long, i))
+        return int(self.long_vals[j]) if j < len(self.long) and int(self.long[j]) == i else int(self.vals[i])
+
+
+def split_varints(buf: np.ndarray) -> Varints:
+    """Split a byte stream (uint8) into its varints, vectorised: a varint ends at each byte below 0x80; the last
+    four bytes up to each end are read as one little-endian uint32 (one gather from an unaligned view), whose
+    continuation bits say how many of them belong to it (1-3: a shift; 4 or more: the few `long` ones, read byte
+    by byte). NoFastPath when the stream does not end on a complete varint."""
+    n = len(buf)
+    if not n or buf[-1] >= 0x80:
+        raise NoFastPath("stream does not end with a complete varint")
+    padded = np.zeros(n + 3, np.uint8)  # three zero bytes first: no continuation bits before the stream
+    padded[3:] = buf
+    ends = np.flatnonzero(buf < 0x80)
+    # window i = bytes i-3 .. i of buf, byte i the most significant (a uint32 view at every byte offset)
+    win = np.take(np.ndarray((n,), dtype="<u4", buffer=padded, offset=0, strides=(1,)), ends)
+    c1 = win >> 23  # byte e-1 continues into e (bit 23), then byte e-2 (bit 15), then byte e-3 (bit 7)
+    c1 &= 1
+    c2 = win >> 15
+    c2 &= c1
+    vals = win >> 10  # byte e's 7 bits at 14-20, e-1's at 7-13, e-2's at 0-6
+    vals &= 0x7F << 14
+    part = win >> 9
+    part &= 0x7F << 7
+    vals |= part
+    np.right_shift(win, 8, out=part)
+    part &= 0x7F
+    vals |= part
+    np.right_shift(win, 7, out=part)
+    part &= c2
+    long = np.flatnonzero(part != 0)  # bytes e-1, e-2, e-3 all continue: 4 bytes or more
+    c1 += c2
+    c1 *= 7
+    np.subtract(14, c1, out=c1)
+    vals >>= c1  # 1 byte: shift 14, 2 bytes: 7, 3 bytes: 0
+    long_vals = np.zeros(len(long), np.uint64)
+    if len(long):
+        e = ends[long]
+        prev = np.where(long > 0, ends[np.maximum(long - 1, 0)], -1)
+        nbytes = e - prev
+        if nbytes.max() > 10:
+            raise NoFastPath("varint longer than 10 bytes")
+        for k in range(int(nbytes.max())):
+            byte = (buf[np.maximum(e - k, 0)] & 0x7F).astype(np.uint64)
+            long_vals = np.where(nbytes > k, (long_vals << np.uint64(7)) | byte, long_vals)
+    return Varints(vals, ends, long, long_vals)
+
+
+def _layout(v: Varints, f: int, last: int, end_byte: int, fields: dict[int, tuple[str, int, bool]]) -> _Layout:
+    """Walk one message's varints [f, last) (its bytes end at end_byte, exclusive)."""
     out = _Layout([], {}, {})
     i = f
     while i < last:
         if i + 1 >= last:
             raise NoFastPath("field without a value")
-        tag = int(vals[i])
+        tag = v.value(i)
         number, wire = tag >> 3, tag & 7
         if number not in fields:
             raise NoFastPath(f"unknown field {number}")
@@ -171,10 +232,9 @@ def _layout(vals: np.ndarray, vstart: np.ndarray, ends: np.ndarray, f: int, last
             out.scalars[name] = i + 1 - f
             i += 2
         elif wire == 2 and repeated:
-            payload_end = int(ends[i + 1]) + 1 + int(vals[i + 1])
-            j = int(np.searchsorted(vstart, payload_end))
-            if payload_end > end_byte or (payload_end < end_byte and (j >= len(vstart) or
-                                                                       int(vstart[j]) != payload_end)):
+            payload_last = int(v.ends[i + 1]) + v.value(i + 1)  # the payload's last byte
+            j = int(np.searchsorted(v.ends, payload_last, "right"))
+            if payload_last >= end_byte or int(v.ends[j - 1]) != payload_last:
                 raise NoFastPath("length-delimited field does not end on a varint")
             out.packed[name] = (i + 2 - f, j - f, i + 1 - f)
             i = j
@@ -188,80 +248,51 @@ def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndar
     """Decode protobuf messages made only of varint fields (scalars and packed repeated), all at once.
 
     Returns (scalar field -> value per message (uint64; 0 where absent, as protobuf), repeated field -> (values
-    of every message concatenated (int64, zigzag undone for sint), count per message)). NoFastPath for anything
-    unexpected (a wire type other than varint / length-delimited, an unknown or repeated-twice field)."""
+    of every message concatenated (uint32; for sint fields the int32 bit pattern, zigzag undone), count per
+    message)). NoFastPath for anything unexpected (a wire type other than varint / length-delimited, an unknown or
+    repeated-twice field, a packed value of more than 3 bytes)."""
     fields = _fields(schema)
     m = len(starts)
     scalars = {name: np.zeros(m, np.uint64) for name, _, rep in fields.values() if not rep}
     if not m or not len(buf):
-        return scalars, {name: (np.zeros(0, np.int64), np.zeros(m, np.int64))
+        return scalars, {name: (np.zeros(0, np.uint32), np.zeros(m, np.int64))
                          for name, _, rep in fields.values() if rep}
-    term = buf < 0x80
-    if not term[-1]:
-        raise NoFastPath("stream does not end with a complete varint")
-    ends = np.flatnonzero(term)
-    vstart = np.empty_like(ends)
-    vstart[0] = 0
-    np.add(ends[:-1], 1, out=vstart[1:])
-    nbytes = ends - vstart
-    nbytes += 1
-    # each varint's last four bytes as one little-endian uint32 (an unaligned strided view: one gather), its last
-    # byte the most significant 7 bits; every sample value is 1-3 bytes, the few longer ones (times, indexes) follow
-    low = np.zeros(len(buf) + 3, np.uint8)
-    np.bitwise_and(buf, 0x7F, out=low[3:])
-    w = np.ndarray((len(buf),), dtype="<u4", buffer=low, offset=0, strides=(1,))[ends]
-    v1 = w >> 24
-    v2 = v1 << 7
-    part = w >> 16
-    part &= 0x7F
-    v2 |= part
-    v3 = v2 << 7
-    np.right_shift(w, 8, out=part)
-    part &= 0x7F
-    v3 |= part
-    np.copyto(v3, v2, where=nbytes == 2)
-    np.copyto(v3, v1, where=nbytes == 1)
-    vals = v3.astype(np.uint64)
-    act = np.flatnonzero(nbytes > 3)
-    if len(act):
-        n, e = nbytes[act], ends[act] + 3  # positions in `low`
-        if n.max() > 10:
-            raise NoFastPath("varint longer than 10 bytes")
-        v = np.zeros(len(act), np.uint64)
-        for k in range(int(n.max())):
-            v = np.where(n > k, (v << np.uint64(7)) | low[e - k], v)
-        vals[act] = v
-    first = np.searchsorted(vstart, starts)
-    last = np.searchsorted(vstart, starts + lengths)  # exclusive
-    if np.any(vstart[np.minimum(first, len(vstart) - 1)] != starts):
-        raise NoFastPath("message does not start on a varint")
+    v = split_varints(buf)
+    ends, vals = v.ends, v.vals
+    stops = starts + lengths
+    first = np.searchsorted(ends, starts)  # the first varint ending at or after the message's first byte
+    last = np.searchsorted(ends, stops)  # exclusive
+    for at, byte in ((first, starts), (last, stops)):  # the varint before each boundary ends just before it
+        if np.any(np.where(at > 0, ends[np.maximum(at - 1, 0)], -1) != byte - 1):
+            raise NoFastPath("message does not start and end on a varint")
     # messages with the same number of varints share a layout (a block's count fixes its packed fields' varints):
     # one Python walk per layout, then every message of it checked and sliced as a matrix
     nvar = last - first
-    kinds = np.unique(nvar)
+    ordered = np.sort(nvar)
+    kinds = ordered[np.flatnonzero(np.diff(ordered, prepend=-1))]
     if len(kinds) > 64:
         raise NoFastPath("too many message layouts")
     reps = {name: kind for name, kind, rep in fields.values() if rep}
     counts = {name: np.zeros(m, np.int64) for name in reps}
+    is_scalar = np.zeros(len(vals), bool)  # where a long varint may stand
     groups = []
     for k in kinds.tolist():
         who = np.flatnonzero(nvar == k)
-        layout = _layout(vals, vstart, ends, int(first[who[0]]), int(last[who[0]]),
-                         int(starts[who[0]] + lengths[who[0]]), fields)
+        layout = _layout(v, int(first[who[0]]), int(last[who[0]]), int(stops[who[0]]), fields)
         base = first[who]
         if len(who) > 1 and np.all(np.diff(base) == k):  # consecutive messages: the matrix is a view
             mat = vals[base[0]:base[0] + len(who) * k].reshape(len(who), k)
         else:
             mat = vals[base[:, None] + np.arange(k)]  # (messages, varints) of this layout
         pos, tags = zip(*layout.tags, strict=True) if layout.tags else ((), ())
-        if not np.array_equal(mat[:, list(pos)], np.broadcast_to(np.array(tags, np.uint64), (len(who), len(pos)))):
+        if not np.array_equal(mat[:, list(pos)], np.broadcast_to(np.array(tags, np.uint32), (len(who), len(pos)))):
             raise NoFastPath("messages of one size with different fields")
         packed = [(name, a, b) for name, (a, b, _) in layout.packed.items()]
         full = [(a, b) for _, a, b in packed if b > a]
         if full:  # a packed field's length varint is the byte span of its values
             fa, fb = (np.array(x) for x in zip(*full, strict=True))
             span = ends[base[:, None] + (fb - 1)] - ends[base[:, None] + (fa - 1)]
-            if not np.array_equal(span, mat[:, fa - 1].astype(np.int64)):
+            if not np.array_equal(span, mat[:, fa - 1]):
                 raise NoFastPath("packed field length differs from its values")
         if any(b == a for _, a, b in packed) and np.any(mat[:, [a - 1 for _, a, b in packed if b == a]]):
             raise NoFastPath("empty packed field with a length")
@@ -269,41 +300,64 @@ def decode_varint_messages(buf: np.ndarray, starts: np.ndarray, lengths: np.ndar
             counts[name][who] = b - a
         for name, p in layout.scalars.items():
             scalars[name][who] = mat[:, p]
+            is_scalar[base + p] = True
+            if len(v.long):  # the exact values of the long ones
+                at = base + p
+                j = np.minimum(np.searchsorted(v.long, at), len(v.long) - 1)
+                hit = v.long[j] == at
+                scalars[name][who[hit]] = v.long_vals[j[hit]]
         groups.append((who, mat, layout))
+    if len(v.long) and not np.all(is_scalar[v.long]):
+        raise NoFastPath("a tag, length or packed value of more than 3 bytes")
     out = {}
     for name, kind in reps.items():
         count = counts[name]
         parts = [(who, mat[:, layout.packed[name][0]:layout.packed[name][1]]) for who, mat, layout in groups
                  if name in layout.packed]
         if len(parts) == 1 and len(parts[0][0]) == m:
-            v = parts[0][1].astype(np.int64).ravel()
+            values = np.ascontiguousarray(parts[0][1]).ravel()
         else:
             offs = np.cumsum(count) - count
-            v = np.zeros(int(count.sum()), np.int64)
+            values = np.zeros(int(count.sum()), np.uint32)
             for who, block in parts:
-                v[(offs[who][:, None] + np.arange(block.shape[1])).ravel()] = block.ravel()
+                values[(offs[who][:, None] + np.arange(block.shape[1])).ravel()] = block.ravel()
         if kind in (_F.TYPE_SINT32, _F.TYPE_SINT64):
-            v = (v >> 1) ^ -(v & 1)
-        out[name] = (v, count)
+            sign = values & 1
+            np.negative(sign, out=sign)
+            values = values >> 1
+            values ^= sign
+        out[name] = (values, count)
     return scalars, out
 
 
 def sample_blocks(found: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], summary: Any, channel: Any,
-                  names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
+                  dtype: np.dtype) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
     """The /fin/samples blocks of a file (`found` by `indexed`): (block scalars: first_index, t0_us, period_us
-    (uint64 per block), sample field -> values of every block in file order, samples per block). NoFastPath where
-    the blocks are not uniform (a field's count differs from the others')."""
+    (uint64 per block), sample field of `dtype` -> values of every block in file order (of its type in dtype),
+    samples per block). NoFastPath where the blocks are not uniform (a field's count differs from the others') or a
+    value does not fit its field's type (the library path then says what it says)."""
     schema = summary.schemas.get(channel.schema_id)
     if schema is None or schema.encoding != "protobuf" or channel.message_encoding != "protobuf":
         raise NoFastPath("not a protobuf channel")
     buf, starts, lengths = found[channel.id]
     scalars, repeated = decode_varint_messages(buf, starts, lengths, schema)
+    names = dtype.names or ()
     if any(n not in repeated for n in names) or any(k not in scalars for k in ("first_index", "t0_us", "period_us")):
         raise NoFastPath("sample block fields differ")
     count = repeated[names[0]][1]
     if any(not np.array_equal(repeated[n][1], count) for n in names):
         raise NoFastPath("sample fields of different lengths in one block")
-    return scalars, {n: repeated[n][0] for n in names}, count
+    values = {}
+    for n in names:
+        raw = repeated[n][0]
+        kind = dtype[n]
+        if kind.kind == "i":
+            raw = raw.view(np.int32)
+        info = np.iinfo(kind)
+        if len(raw) and (int(raw.min()) < info.min or int(raw.max()) > info.max):
+            raise NoFastPath(f"a {n} value out of its type's range")
+        values[n] = raw.astype(kind)
+    return scalars, values, count
 
 
 def decode_each(found: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], summary: Any, channels: list[Any]

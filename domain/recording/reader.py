@@ -287,7 +287,7 @@ def _read_fast(path: Path, data: memoryview, summary: Any, col: _Collector, topi
         return False
     try:
         found = fast_read.indexed(data, summary, {ch.id for ch in channels})
-        fast = fast_read.sample_blocks(found, summary, samples[0], SAMPLE_FIELDS) if samples else None
+        fast = fast_read.sample_blocks(found, summary, samples[0], SAMPLE_DTYPE) if samples else None
         side = fast_read.decode_each(found, summary, [ch for ch in channels if ch.topic != "/fin/samples"])
     except fast_read.NoFastPath:
         return False
@@ -311,7 +311,7 @@ def _fast_samples(scalars: dict[str, np.ndarray], raw: dict[str, np.ndarray], co
     index = np.repeat(table["first_index"], counts) + offset
     t_us = np.repeat(table["t0_us"].astype(np.float64), counts) + offset * np.repeat(
         table["period_us"].astype(np.float64), counts)
-    values = {name: raw[name].astype(SAMPLE_DTYPE[name]) for name in SAMPLE_FIELDS}
+    values = {name: raw[name] for name in SAMPLE_FIELDS}  # of SAMPLE_DTYPE's types already
     if len(index) > 1 and not np.all(np.diff(index) >= 0):  # blocks out of order: as _samples, a stable sort
         order = np.argsort(index, kind="stable")
         index, t_us, values = index[order], t_us[order], {k: v[order] for k, v in values.items()}
