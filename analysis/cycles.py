@@ -31,16 +31,32 @@ class Cycles:
 
 
 def lowpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low-pass (sosfiltfilt) along the last axis: no delay, so averages and phases are not
-    biased. A 2-D x filters each row (the same values as one call per row)."""
+    """Zero-phase Butterworth low-pass (scipy's sosfiltfilt, odd padding) along the last axis: no delay, so averages
+    and phases are not biased. A 2-D x filters each row (the same values as one call per row).
+
+    The steps are sosfiltfilt's own, in its order and on the same arrays (so the same floats, checked in
+    tests/analysis/test_cycles_lowpass.py), with the filter and its initial state (sosfilt_zi, a linear solve) made
+    once per (order, cutoff, rate) instead of once per call."""
+    x = np.asarray(x, dtype=float)
     if np.shape(x)[-1] < 3 * (order + 1) * 2 or cutoff_hz >= fs / 2:
-        return np.asarray(x, dtype=float)
-    return signal.sosfiltfilt(_butter(order, float(cutoff_hz), float(fs)), np.asarray(x, dtype=float))
+        return x
+    sos, zi, edge = _butter(order, float(cutoff_hz), float(fs))
+    if x.shape[-1] <= edge:  # sosfiltfilt's own refusal
+        return signal.sosfiltfilt(sos, x)
+    ext = np.concatenate((2 * x[..., 0:1] - x[..., edge:0:-1], x, 2 * x[..., -1:] - x[..., -2:-(edge + 2):-1]),
+                         axis=-1)  # scipy.signal's odd_ext
+    zi = zi.reshape([len(sos)] + [1] * (x.ndim - 1) + [2])
+    y, _ = signal.sosfilt(sos, ext, zi=zi * ext[..., 0:1])
+    y, _ = signal.sosfilt(sos, y[..., ::-1], zi=zi * y[..., -1:])
+    return y[..., ::-1][..., edge:-edge]
 
 
 @lru_cache(maxsize=64)
-def _butter(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
-    return signal.butter(order, cutoff_hz, fs=fs, output="sos")
+def _butter(order: int, cutoff_hz: float, fs: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """(sos, sosfilt_zi, pad length) of a Butterworth low-pass, as sosfiltfilt computes them."""
+    sos = signal.butter(order, cutoff_hz, fs=fs, output="sos")
+    taps = 2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    return sos, signal.sosfilt_zi(sos), 3 * taps
 
 
 def upward_crossings(t: np.ndarray, x: np.ndarray, hysteresis: float) -> np.ndarray:

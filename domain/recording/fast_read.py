@@ -103,41 +103,61 @@ def _u64_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
 def indexed(data: memoryview, summary: Any, channel_ids: set[int]) -> dict[int, tuple[np.ndarray, np.ndarray,
                                                                                          np.ndarray]]:
     """channel id -> (message data bytes concatenated (uint8), each message's start in it, its length), in file
-    order, for the channels asked; found through each chunk's message index. NoFastPath when a channel's
-    message count differs from the summary's statistics."""
-    parts: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {c: [] for c in channel_ids}
+    order, for the channels asked; found through each chunk's message index. The chunks holding them are
+    decompressed (and CRC-checked) once each and their records laid end to end, so every message of every channel is
+    located and checked in one vectorised pass. NoFastPath when a channel's message count differs from the summary's
+    statistics or an index does not point at a message of its channel inside its chunk."""
+    records, offsets, channels, limits = [], [], [], []
+    base = 0
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        wanted = [c for c in channel_ids if c in ci.message_index_offsets]
-        if not wanted:
-            continue
-        records = None
-        for cid in wanted:
-            at = ci.message_index_offsets[cid]
+        found = []
+        for cid in channel_ids:
+            at = ci.message_index_offsets.get(cid)
+            if at is None:
+                continue
             if data[at] != OP_MESSAGE_INDEX:
                 raise NoFastPath("message index offset does not point at a message index")
             (n_bytes,) = struct.unpack_from("<I", data, at + 1 + 8 + 2)
-            if not n_bytes:
-                continue
-            pairs = np.frombuffer(data, "<u8", n_bytes // 8, at + 1 + 8 + 2 + 4)
-            offsets = np.sort(pairs[1::2].astype(np.int64))
-            if records is None:
-                records = _chunk_records(data, ci)
-            if offsets[-1] + 31 > len(records) or np.any(records[offsets] != OP_MESSAGE):
-                raise NoFastPath("message index offset does not point at a message")
-            length = _u64_at(records, offsets + 1).astype(np.int64) - 22  # channel, sequence, log and publish time
-            if np.any(length < 0) or np.any(offsets + 31 + length > len(records)):
-                raise NoFastPath("message record out of its chunk")
-            mv = memoryview(records)
-            joined = b"".join([mv[o:o + n] for o, n in zip((offsets + 31).tolist(), length.tolist(), strict=True)])
-            parts[cid].append((np.frombuffer(joined, np.uint8), length))
-    out = {}
+            if n_bytes:
+                found.append((cid, np.frombuffer(data, "<u8", n_bytes // 8, at + 1 + 8 + 2 + 4)[1::2]))
+        if not found:
+            continue
+        chunk = _chunk_records(data, ci)
+        for cid, offs in found:
+            if len(offs) and int(offs.max()) > len(chunk):  # (and no wrap-around below: offsets are unsigned)
+                raise NoFastPath("message index offset out of its chunk")
+            offsets.append(offs.astype(np.int64) + base)
+            channels.append(np.full(len(offs), cid, np.int64))
+            limits.append(np.full(len(offs), base + len(chunk), np.int64))
+        records.append(chunk)
+        base += len(chunk)
     counts = summary.statistics.channel_message_counts if summary.statistics is not None else None
-    for cid, items in parts.items():
-        lengths = np.concatenate([x[1] for x in items]) if items else np.zeros(0, np.int64)
-        if counts is None or counts.get(cid, 0) != len(lengths):
+    if counts is None:
+        raise NoFastPath("no statistics in the summary")
+    if not records:
+        if any(counts.get(cid, 0) for cid in channel_ids):
             raise NoFastPath("message index counts differ from the summary")
-        buf = np.concatenate([x[0] for x in items]) if items else np.zeros(0, np.uint8)
-        out[cid] = (buf, np.cumsum(lengths) - lengths, lengths)
+        return {cid: (np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.int64)) for cid in channel_ids}
+    recs = np.concatenate(records) if len(records) > 1 else records[0]
+    off, chan, limit = np.concatenate(offsets), np.concatenate(channels), np.concatenate(limits)
+    if np.any(off + 31 > limit) or np.any(recs[np.minimum(off, len(recs) - 1)] != OP_MESSAGE):
+        raise NoFastPath("message index offset does not point at a message")
+    length = _u64_at(recs, off + 1).astype(np.int64) - 22  # channel, sequence, log and publish time
+    if np.any(length < 0) or np.any(off + 31 + length > limit) or np.any(
+            (recs[off + 9].astype(np.int64) | (recs[off + 10].astype(np.int64) << 8)) != chan):
+        raise NoFastPath("message record out of its chunk or of another channel")
+    order = np.lexsort((off, chan))  # by channel, each in file order
+    chan, first = chan[order], (off + 31)[order]
+    length = length[order]
+    mv = memoryview(recs)
+    out = {}
+    for cid in channel_ids:
+        lo, hi = np.searchsorted(chan, [cid, cid + 1])
+        if counts.get(cid, 0) != hi - lo:
+            raise NoFastPath("message index counts differ from the summary")
+        n = length[lo:hi]
+        joined = b"".join([mv[o:o + k] for o, k in zip(first[lo:hi].tolist(), n.tolist(), strict=True)])
+        out[cid] = (np.frombuffer(joined, np.uint8), np.cumsum(n) - n, n)
     return out
 
 
