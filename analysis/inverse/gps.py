@@ -30,10 +30,12 @@ _DIRS = np.concatenate([np.eye(4), -np.eye(4)])
 
 @dataclass(frozen=True)
 class Table:
-    """The search step's table: gaits (M, 5) (forward half first), predicted thrust and power (M,), and for the
-    ranking, in float32: rows [z (4), |z|^2, 1] (6, M) of the signed scaled kinematics z, thrust and power.
-    Thrust is NaN where the model's feasible set excludes the gait (analysis.inverse.risk); `penalty` (M,) is the
-    risk term kappa sigma_T added to L_T (zeros without a Risk)."""
+    """The search step's table: gaits (M, 5) in one block per searched direction (forward first), predicted thrust
+    and power (M,), and for the ranking, in float32: rows [z (4), |z|^2, 1] (6, M) of the signed scaled kinematics
+    z, thrust and power. Thrust is NaN where the model's feasible set excludes the gait (analysis.inverse.risk);
+    `penalty` (M,) is the risk term kappa sigma_T added to L_T (zeros without a Risk). `blocks`: the (start, stop)
+    rows of each direction's block. A model trained on one direction gets only that direction's block: the
+    other's gaits are excluded, so ranking them (half the search step's work) could never give a start."""
 
     gaits: np.ndarray
     thrust: np.ndarray
@@ -43,12 +45,17 @@ class Table:
     power32: np.ndarray
     penalty: np.ndarray
     penalty32: np.ndarray
+    blocks: tuple[tuple[int, int], ...]
 
     @classmethod
-    def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes) -> Table:
-        """Predict the table once (in batches of TABLE_CHUNK: bounds the LSTM's activation memory)."""
+    def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes,
+              directions: tuple[int, ...] = (FORWARD, BACKWARD)) -> Table:
+        """Predict the table once (in batches of TABLE_CHUNK: bounds the LSTM's activation memory) for the
+        searched `directions` (the model's trained ones)."""
         kin = coarse_table(axes)
-        gaits = np.concatenate([make_gaits(kin, FORWARD), make_gaits(kin, BACKWARD)])
+        dirs = [d for d in (FORWARD, BACKWARD) if d in set(directions)] or [FORWARD, BACKWARD]
+        gaits = np.concatenate([make_gaits(kin, d) for d in dirs])
+        blocks = tuple((i * len(kin), (i + 1) * len(kin)) for i in range(len(dirs)))
         parts = [assess(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
         thrust, power, penalty, excluded = (np.concatenate([part[j] for part in parts]) for j in range(4))
         bad = ~(np.isfinite(thrust) & np.isfinite(power) & np.isfinite(penalty))
@@ -63,11 +70,11 @@ class Table:
         rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32, order="C")
         thrust = np.where(excluded, np.nan, thrust)
         return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32), penalty,
-                   penalty.astype(np.float32))
+                   penalty.astype(np.float32), blocks)
 
     def rank(self, z0: np.ndarray, target: np.ndarray, weights: np.ndarray, current_dir: np.ndarray,
              steps: StepSizes, objective: str, per_direction: int) -> np.ndarray:
-        """Indices (B, 2 per_direction) of the lowest-loss table gaits of each direction for each decision.
+        """Indices (B, per_direction x blocks) of the lowest-loss table gaits of each direction for each decision.
 
         float32 and |z - z0|^2 = |z|^2 - 2 z.z0 + |z0|^2 as one small matmul: ~10 passes over the table.
         Only the choice of starts depends on this; their losses are recomputed in float64.
@@ -100,12 +107,10 @@ class Table:
             d += l_t
             d += w[:, 2:3] * self.power32[None]
         d[~np.isfinite(d)] = np.inf  # excluded gaits (NaN thrust) and eta's non-positive powers
-        half = d.shape[1] // 2
         if per_direction == 1:
-            return np.column_stack([np.argmin(d[:, :half], axis=1), half + np.argmin(d[:, half:], axis=1)])
+            return np.column_stack([a + np.argmin(d[:, a:b], axis=1) for a, b in self.blocks])
         k = per_direction
-        return np.concatenate([np.argpartition(d[:, :half], k - 1, axis=1)[:, :k],
-                               half + np.argpartition(d[:, half:], k - 1, axis=1)[:, :k]], axis=1)
+        return np.concatenate([a + np.argpartition(d[:, a:b], k - 1, axis=1)[:, :k] for a, b in self.blocks], axis=1)
 
 
 def _signed_scaled(gaits: np.ndarray, steps: StepSizes) -> np.ndarray:

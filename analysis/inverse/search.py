@@ -41,14 +41,14 @@ class SearchConfig:
     mesh_init: float = 0.25  # Hooke-Jeeves: initial mesh (it only shrinks)
     mesh_min: float = 0.05  # Hooke-Jeeves: stop below this mesh
     mesh_max: float = 4.0  # GPS: largest mesh after expansions
-    max_polls: int = 4  # GPS: at most this many polls (model calls) per decision
+    max_polls: int = 2  # GPS: at most this many polls (model calls) per decision (docs/inverse.md, "Latency")
     table_axes: tuple[int, int, int, int] = (11, 12, 12, 7)  # GPS search-step table: f, stroke, pitch, offset
     table_starts: int = 1  # GPS: best table points per direction taken as starts
     gps_mesh_init: float = 0.25  # GPS: initial mesh (about half the table's spacing)
     gps_mesh_min: float = 0.05  # GPS: stop below this mesh (0.5 deg of stroke, 0.0125 Hz)
     gps_prune: float = 0.05  # GPS: after `gps_prune_after` polls, stop points > 5 % worse than their decision's best
     gps_prune_after: int = 1
-    gps_levels: int = 3  # GPS: mesh sizes m, m/2, m/4 polled in the same batch (24 candidates per point)
+    gps_levels: int = 4  # GPS: mesh sizes m, m/2, m/4, m/8 polled in the same batch (32 candidates per point)
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
     hj_iterations: int = 2  # Hooke-Jeeves: at most this many explorations (docs/inverse.md: 2 vs 3)
     hj_prune: float = 0.05  # Hooke-Jeeves: drop starts > 5 % worse than their decision's best start
@@ -156,7 +156,7 @@ class Selector:
         self._table_starts = {"gps": c.table_starts, "monte-carlo": c.mc_table_starts,
                               "hooke-jeeves": c.hj_table_starts}[algorithm]
         uses_table = self._table_starts > 0
-        self.table = Table.build(self.model, self.config.table_axes, steps) if uses_table else None
+        self.table = Table.build(self.model, self.config.table_axes, steps, self.directions) if uses_table else None
 
     def select(self, current: np.ndarray, target_n: float, weights: Weights, seed: int = 0) -> SearchResult:
         """The next gait for one decision (seed feeds Monte Carlo only)."""

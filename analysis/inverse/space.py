@@ -72,8 +72,10 @@ def feasible(gaits: np.ndarray) -> np.ndarray:
 def make_gaits(kin: np.ndarray, direction: np.ndarray | int) -> np.ndarray:
     """Gait array (N, 5) from kinematics (N, 4) and a direction (scalar or (N,))."""
     kin = np.atleast_2d(kin)
-    d = np.broadcast_to(np.asarray(direction, float), (kin.shape[0],))
-    return np.column_stack([kin, d])
+    out = np.empty((kin.shape[0], 5))  # np.column_stack costs ~5x this on the search's small batches
+    out[:, :4] = kin
+    out[:, 4] = direction
+    return out
 
 
 def sample_feasible(rng: np.random.Generator, n: int) -> np.ndarray:
