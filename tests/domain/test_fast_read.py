@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType
 
-from domain.recording import reader
+from domain.recording import fast_read, reader, schemas
 from domain.recording.writer import GaitRecorder
 from protocol import messages as m
 
@@ -68,7 +68,8 @@ def test_fast_path_matches_the_library_on_edge_values(tmp_path: Path, monkeypatc
     # first_index and t0_us 0 (omitted scalars), blocks of 1, 20 and 40 samples, values at the varint boundaries,
     # a block index out of order and a 2^40 us device time (a long varint)
     blocks = [(0, 0, _rows(rng, 20, True)), (20, 20_000, _rows(rng, 1)), (61, 61_000, _rows(rng, 40, True)),
-              (21, 21_000, _rows(rng, 40)), (2**31, 2**40, _rows(rng, 20))]
+              (21, 21_000, _rows(rng, 40)), (2**31, 2**40, _rows(rng, 20)), (2**21, 2**27, _rows(rng, 3, True)),
+              (2**28 - 1, 2**21 - 1, _rows(rng, 2))]  # and 4-byte, 3-byte scalars
     fast, slow, used = _both(_write(tmp_path, blocks), monkeypatch)
     assert used == 1
     _same(fast, slow)
@@ -100,3 +101,43 @@ def test_fast_path_matches_for_any_block_sizes(tmp_path_factory: pytest.TempPath
     fast, slow, used = _both(_write(tmp_path_factory.mktemp("r"), blocks, chunk_size=chunk), monkeypatch)
     assert used == 1
     _same(fast, slow)
+
+
+@pytest.mark.parametrize("value", [70_000, 2**25])  # out of uint16: a 3-byte and a 4-byte varint in a packed field
+def test_a_sample_value_out_of_its_type_is_read_by_the_library(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               value: int) -> None:
+    rec = GaitRecorder(tmp_path, "g0001", {"campaign_id": "t", "gait": {"gait_id": "g0001", "cycles": 1}})
+    rows = _rows(np.random.default_rng(3), 20)
+    fields = {n: rows[n].tolist() for n in FIELDS}
+    fields["load_x"][7] = value
+    rec._put("/fin/samples", schemas.SampleBlock(first_index=0, t0_us=1000, period_us=1000, count=20, **fields),
+             0, 1000)
+    path = rec.finish().path
+    used = []
+    monkeypatch.setattr(reader, "_read_fast", lambda *a: used.append(REAL_READ_FAST(*a)) or used[-1])  # type: ignore
+    with pytest.raises(reader.RecordingError) as fast:
+        reader.read_recording(path)
+    assert used == [False]  # the fast path declined it
+    monkeypatch.setattr(reader, "_read_fast", lambda *a: False)
+    with pytest.raises(reader.RecordingError) as slow:
+        reader.read_recording(path)
+    assert str(fast.value) == str(slow.value) and "damaged recording content" in str(fast.value)
+
+
+def test_split_varints_on_every_length() -> None:
+    values = [0, 1, 127, 128, 2**14 - 1, 2**14, 2**21 - 1, 2**21, 2**28 - 1, 2**28, 2**35, 2**63, 2**64 - 1]
+    stream = b"".join(_varint(v) for v in values)
+    v = fast_read.split_varints(np.frombuffer(stream, np.uint8))
+    assert [v.value(i) for i in range(len(values))] == values
+    assert v.ends.tolist() == (np.cumsum([len(_varint(x)) for x in values]) - 1).tolist()
+    with pytest.raises(fast_read.NoFastPath):
+        fast_read.split_varints(np.frombuffer(stream + b"\x80", np.uint8))
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte, value = value & 0x7F, value >> 7
+        out.append(byte | (0x80 if value else 0))
+        if not value:
+            return bytes(out)
