@@ -78,15 +78,22 @@ def upward_crossings(t: np.ndarray, x: np.ndarray, hysteresis: float) -> np.ndar
 
 
 def firmware_windows(t: np.ndarray, cycle: np.ndarray, n_cycles: int) -> tuple[np.ndarray, np.ndarray]:
-    """Start/end times of firmware cycles 1..n_cycles from the per-sample cycle counter (NaN if absent)."""
+    """Start/end times of firmware cycles 1..n_cycles from the per-sample cycle counter (NaN if absent): a cycle
+    starts at its first sample and ends at the sample after its last (its last, at the end of the recording)."""
     starts = np.full(n_cycles, np.nan)
     ends = np.full(n_cycles, np.nan)
-    for k in range(1, n_cycles + 1):
-        sel = np.flatnonzero(cycle == k)
-        if len(sel):
-            starts[k - 1] = t[sel[0]]
-            nxt = sel[-1] + 1
-            ends[k - 1] = t[nxt] if nxt < len(t) else t[sel[-1]]
+    pos = np.flatnonzero((cycle >= 1) & (cycle <= n_cycles))
+    if not len(pos):
+        return starts, ends
+    k = np.asarray(cycle[pos], dtype=np.int64) - 1
+    first = np.full(n_cycles, len(t), np.int64)
+    last = np.full(n_cycles, -1, np.int64)
+    np.minimum.at(first, k, pos)
+    np.maximum.at(last, k, pos)
+    seen = np.flatnonzero(last >= 0)
+    starts[seen] = t[first[seen]]
+    nxt = last[seen] + 1
+    ends[seen] = np.where(nxt < len(t), t[np.minimum(nxt, len(t) - 1)], t[last[seen]])
     return starts, ends
 
 
@@ -164,26 +171,22 @@ def _match(crossings: np.ndarray, fw_start: np.ndarray, period: float, source: s
     rel = (crossings - t_ref + 0.25 * period) % period - 0.25 * period
     near = crossings[(crossings >= t_ref - 0.25 * period) & (crossings <= t_ref + (n_cycles + 0.75) * period)]
     lag = float(np.median(rel[np.isin(crossings, near)])) if len(near) else 0.0
-    starts, numbers, missing = [], [], []
-    for k in range(1, n_cycles + 2):  # k = n_cycles + 1 is the start of ramp-out: the end of the last cycle
-        expected = t_ref + (k - 1) * period + lag
-        d = np.abs(crossings - expected)
-        j = int(np.argmin(d)) if len(d) else -1
-        if j >= 0 and d[j] <= 0.25 * period:
-            starts.append(crossings[j])
-            numbers.append(k)
-        elif k <= n_cycles:
-            missing.append(k)
-    starts_a, numbers_a = np.asarray(starts), np.asarray(numbers)
-    s, e, nums = [], [], []
-    for i in range(len(starts_a) - 1):
-        if numbers_a[i + 1] == numbers_a[i] + 1 and numbers_a[i] <= n_cycles:
-            s.append(starts_a[i])
-            e.append(starts_a[i + 1])
-            nums.append(numbers_a[i])
-    s_a, e_a = np.asarray(s), np.asarray(e)
+    # each cycle start k = 1..n_cycles + 1 (the last: the start of ramp-out, the end of the last cycle) takes the
+    # crossing nearest where it is expected, if within a quarter period
+    ks = np.arange(1, n_cycles + 2)
+    if len(crossings):
+        expected = t_ref + (ks - 1) * period + lag
+        d = np.abs(crossings[None, :] - expected[:, None])
+        j = np.argmin(d, axis=1)
+        hit = d[np.arange(len(ks)), j] <= 0.25 * period
+        starts_a, numbers_a = crossings[j[hit]], ks[hit]
+    else:
+        starts_a, numbers_a = np.zeros(0), np.zeros(0, int)
+    pair = (numbers_a[1:] == numbers_a[:-1] + 1) & (numbers_a[:-1] <= n_cycles)  # consecutive starts: one cycle
+    s, e, nums = starts_a[:-1][pair], starts_a[1:][pair], numbers_a[:-1][pair]
+    s_a, e_a = np.asarray(s, dtype=float), np.asarray(e, dtype=float)
     periods_off = len(s_a) and np.any(np.abs((e_a - s_a) - period) > 0.1 * period)
-    found = set(nums)
+    found = set(nums.tolist())
     missing = [k for k in range(1, n_cycles + 1) if k not in found]
     disagree = bool(periods_off) or bool(missing)
     return Cycles(s_a, e_a, np.asarray(nums, dtype=int), source, lag, tuple(missing), disagree)
