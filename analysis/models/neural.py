@@ -7,7 +7,8 @@ import math
 import torch
 from torch import nn
 
-from analysis.models.base import N_INPUTS, N_OUTPUTS, CommandedSeries, ForwardNet
+from analysis.kinematics import BACKWARD_EXTRA_DEG, PITCH_LEAD_AT_ZERO_SPO_DEG
+from analysis.models.base import ANGLE_SCALE_DEG, N_INPUTS, N_OUTPUTS, CommandedSeries, ForwardNet
 
 
 class MLP(ForwardNet):
@@ -151,4 +152,47 @@ class DenseFastPath:
         h = (raw - self.x_mean) / self.x_std
         for w, b, act in self.layers:
             h = activate_(torch.addmm(b, h, w), act)
+        return h.mul_(self.y_std).add_(self.y_mean)
+
+
+class LstmFastPath:
+    """The LSTM's cycle-mean prediction with the fewest torch dispatches: the input sequence written into one
+    preallocated tensor (phase columns copied, not concatenated), the module's own fused nn.LSTM kernel, then the
+    cycle mean taken before the linear head (mean(head(h_t)) = head(mean(h_t)): the head runs on B rows, not
+    B x steps). Measured on the loaded 2-core machine, 34 gaits: the sequence build 290 -> ~60 us and the head
+    172 -> ~40 us of a ~1.5 ms call (docs/performance.md); outputs agree with the module to ~1e-6 (the head's sum
+    is reassociated). Exported from the module's own tensors; the weights and the card are unchanged. It enters
+    torch.inference_mode itself (the nn.LSTM's parameters require grad)."""
+
+    def __init__(self, net: LSTM) -> None:
+        self.lstm, self.steps = net.lstm, net.steps
+        self.sin_p = net.series.sin_p.detach().clone()
+        self.cos_p = net.series.cos_p.detach().clone()
+        self.phase = net.phase_feat.detach().clone()
+        self.w_head = net.head.weight.detach().t().contiguous()
+        self.b_head = net.head.bias.detach().clone()
+        self.x_mean, self.x_std, self.y_mean, self.y_std = (getattr(net, k).detach().clone()
+                                                            for k in ("x_mean", "x_std", "y_mean", "y_std"))
+
+    @classmethod
+    def from_net(cls, net: nn.Module) -> LstmFastPath | None:
+        """The fast path of an `LSTM` (exactly that class: a subclass may change its forward), else None."""
+        return cls(net) if type(net) is LSTM else None
+
+    def __call__(self, raw: torch.Tensor) -> torch.Tensor:
+        """(N, 5) float32 raw gait values -> (N, 2) cycle-mean thrust (N) and power (W)."""
+        with torch.inference_mode():
+            return self._forward(raw)
+
+    def _forward(self, raw: torch.Tensor) -> torch.Tensor:
+        b = raw.shape[0]
+        seq = torch.empty((b, self.steps, 2 + 2 + N_INPUTS))
+        delta = torch.deg2rad(raw[:, 3:4] + PITCH_LEAD_AT_ZERO_SPO_DEG + BACKWARD_EXTRA_DEG * raw[:, 4:5])
+        torch.mul(raw[:, 1:2] / ANGLE_SCALE_DEG, self.sin_p, out=seq[:, :, 0])
+        torch.mul(raw[:, 2:3] / ANGLE_SCALE_DEG, torch.addcmul(self.cos_p * torch.sin(delta), self.sin_p,
+                                                               torch.cos(delta)), out=seq[:, :, 1])
+        seq[:, :, 2:4] = self.phase
+        seq[:, :, 4:] = ((raw - self.x_mean) / self.x_std)[:, None, :]
+        out, _ = self.lstm(seq)
+        h = torch.addmm(self.b_head, out.mean(dim=1), self.w_head)
         return h.mul_(self.y_std).add_(self.y_mean)

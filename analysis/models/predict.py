@@ -20,7 +20,7 @@ from analysis.models.base import ForwardNet
 from analysis.models.calibration import LEVEL, Z90, Calibration, UncalibratedError
 from analysis.models.ensemble import Ensemble, batched_members
 from analysis.models.families import Family, family_names, get_family
-from analysis.models.neural import DenseFastPath
+from analysis.models.neural import DenseFastPath, LstmFastPath
 from analysis.models.validity import Validity
 from domain.gait import GAIT_COLUMNS
 
@@ -61,14 +61,16 @@ class ForwardModel:
         self.validity: Validity = Validity.from_card(card)
         #: the conformal calibration of the intervals (analysis.models.calibration); None: no intervals
         self.calibration: Calibration | None = Calibration.from_card(card)
-        #: lean torch forward pass exported from the same weights (rows with dense_fast_path; None: torch runs
-        #: every call)
-        self.fast: DenseFastPath | None = None
+        #: lean torch forward pass exported from the same weights (rows with dense_fast_path, and the LSTM; None:
+        #: the module runs every call)
+        self.fast: DenseFastPath | LstmFastPath | None = None
         self.batched = "single"
         if isinstance(net, Ensemble):
             self._members, self.batched = batched_members(net, fast and self.spec.dense_fast_path)
         elif fast and self.spec.dense_fast_path:
             self.fast = DenseFastPath.from_net(self.net)
+        elif fast:
+            self.fast = LstmFastPath.from_net(self.net)
         if self.calibration is not None:
             scale = self.calibration.q90 / Z90
             self._scale = torch.as_tensor(scale, dtype=torch.float32)
@@ -119,7 +121,8 @@ class ForwardModel:
             out = self._member_outputs(t).mean(dim=0).numpy()
             return out[0] if single else out
         if self.fast is not None and len(t) <= CHUNK:
-            # no autograd context needed: the fast path's tensors and the input do not require grad
+            # no autograd context needed: the dense fast path's tensors and the input do not require grad (the LSTM's
+            # enters inference mode itself)
             out = self.fast(t).numpy()
             return out[0] if single else out
         fwd = self.fast if self.fast is not None else self.net

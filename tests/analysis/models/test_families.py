@@ -143,7 +143,7 @@ def test_the_built_in_flags_drive_prediction_and_search(family, data):
     row = get_family(family)
     fm = ForwardModel(build(family), {"family": family, "material": "pdms-1-10"})
     x = gaits_array(data.gaits.iloc[:3])
-    assert (fm.fast is not None) == row.dense_fast_path
+    assert isinstance(fm.fast, DenseFastPath) == row.dense_fast_path
     if row.histories:
         assert fm.predict_history(x).shape[:2] == (3, fm.net.steps)
     else:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from analysis.models import FAMILIES, predict
+from analysis.models.neural import LstmFastPath
 from analysis.models.predict import ForwardModel, gaits_array
 
 
@@ -70,6 +71,24 @@ def test_dense_fast_path_matches_the_module(trained, family):
     np.testing.assert_allclose(fm.predict(x[3]), slow.predict(x[3]), rtol=1e-6, atol=1e-6)
 
 
+def test_lstm_fast_path_matches_the_module(trained):
+    """The LSTM's fast path (sequence built in place, the cycle mean before the linear head) gives the module's
+    cycle means to 1e-6, both directions, single gaits and chunked batches alike."""
+    fm = ForwardModel.load(trained["cards"]["lstm"])
+    assert isinstance(fm.fast, LstmFastPath)
+    slow = ForwardModel(fm.net, fm.card, fast=False)
+    assert slow.fast is None
+    rng = np.random.default_rng(8)
+    for n in (1, 7, 48, 1500):
+        x = np.column_stack([rng.uniform(0.75, 2, n), rng.uniform(0, 55, n), rng.uniform(0, 55, n),
+                             rng.uniform(-22.5, 45, n), rng.integers(0, 2, n)]).astype(np.float32)
+        fast_out, slow_out = fm.predict(x), slow.predict(x)
+        assert fast_out.dtype == np.float32 and fast_out.shape == (n, 2)
+        np.testing.assert_allclose(fast_out, slow_out, rtol=1e-6, atol=1e-6)
+        assert not np.array_equal(fast_out[:, 0], fast_out[:, 1])  # thrust and power, not one column twice
+    np.testing.assert_allclose(fm.predict(x[3]), slow.predict(x[3]), rtol=1e-6, atol=1e-6)
+
+
 def test_other_families_keep_the_module_forward(trained):
-    for family in ("linear", "quartic", "cnn", "lstm"):
+    for family in ("linear", "quartic", "cnn"):
         assert ForwardModel.load(trained["cards"][family]).fast is None
