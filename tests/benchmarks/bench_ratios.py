@@ -158,7 +158,9 @@ def campaign_rows(work: Path, quick: bool) -> Path:
 
 
 def bare_decode(paths: list[Path], topics: list[str] | None) -> int:
-    """Read and protobuf-decode every message (of `topics`, None: all) with the mcap library; samples seen."""
+    """Read and protobuf-decode every message (of `topics`, None: all) with the mcap library; samples seen. The
+    library's defaults: no CRC is checked (the project's figure includes its checks: the data-section and summary
+    CRCs, every chunk CRC, and the sha256 of each gait in the campaign journal)."""
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
 
@@ -179,10 +181,11 @@ def extraction_rows(campaign: Path, quick: bool) -> None:
     paths = find_recordings([campaign])
     rounds = 3 if quick else 2
     res: dict[str, list[float]] = {"bare_all": [], "bare_topics": [], "project_1": [], "project_2": []}
+    cpu: dict[str, list[float]] = {k: [] for k in res}  #: samples per CPU-second (this process + its children)
     samples = 0
     for _ in range(rounds):
         for key in res:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time() + children_cpu()
             if key == "bare_all":
                 samples = bare_decode(paths, None)
             elif key == "bare_topics":
@@ -192,15 +195,21 @@ def extraction_rows(campaign: Path, quick: bool) -> None:
                 _, report = extract_all(paths, workers=workers)
                 samples = report.samples
             res[key].append(samples / (time.perf_counter() - t0))
+            cpu[key].append(samples / (time.process_time() + children_cpu() - c0))
     m = {k: statistics.median(v) / 1e6 for k, v in res.items()}
+    mc = {k: statistics.median(v) / 1e6 for k, v in cpu.items()}
     print(f"  {len(paths)} recordings, {samples / 1e6:.2f} M samples; M samples/s (median of {rounds}): "
-          + ", ".join(f"{k} {v:.2f}" for k, v in m.items()), flush=True)
+          + ", ".join(f"{k} {v:.2f}" for k, v in m.items()) + "; per CPU-s: "
+          + ", ".join(f"{k} {v:.2f}" for k, v in mc.items()), flush=True)
     row("extraction, 1 worker", f"{m['project_1']:.2f} M samples/s",
         f"mcap read + decode every message {m['bare_all']:.2f} M/s", f"{m['project_1'] / m['bare_all']:.2f}",
         ">= 1.0")
     row(f"extraction, 2 workers ({os.cpu_count()} cores; the default for these: {default_workers(len(paths))})",
         f"{m['project_2']:.2f} M samples/s", f"mcap read + decode every message {m['bare_all']:.2f} M/s",
         f"{m['project_2'] / m['bare_all']:.2f}", ">= 1.0 (stretch 10 M/s)")
+    row("extraction, 1 worker, per CPU-second", f"{mc['project_1']:.2f} M samples/CPU-s",
+        f"mcap read + decode every message {mc['bare_all']:.2f} M/CPU-s", f"{mc['project_1'] / mc['bare_all']:.2f}",
+        "(informative: CPU time moves less with the load)")
     row("extraction, 1 worker, vs decoding only its topics", f"{m['project_1']:.2f} M samples/s",
         f"mcap decode of the extraction topics {m['bare_topics']:.2f} M/s",
         f"{m['project_1'] / m['bare_topics']:.2f}", "(stricter; informative)")
