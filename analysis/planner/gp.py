@@ -20,7 +20,7 @@ DIMS = 4
 #: prior means and widths of the hyperparameters (normalised inputs in [0, 1], standardised outputs)
 PRIOR_MEAN = np.array([math.log(0.5)] * DIMS + [0.0, 0.0, math.log(1e-3)])
 PRIOR_SD = np.array([1.0] * DIMS + [1.0, 2.0, 2.0])
-BOUNDS = [(math.log(0.03), math.log(10.0))] * DIMS + [(math.log(0.05), math.log(20.0)), (-3.0, 3.0),
+BOUNDS = [(math.log(0.03), math.log(10.0))] * DIMS + [(math.log(0.05), math.log(20.0)), (-6.0, 6.0),
                                                        (math.log(1e-6), math.log(1.0))]
 DEFAULT_THETA = PRIOR_MEAN.copy()
 
