@@ -47,7 +47,7 @@ class SearchConfig:
     gps_mesh_init: float = 0.25  # GPS: initial mesh (about half the table's spacing)
     gps_mesh_min: float = 0.05  # GPS: stop below this mesh (0.5 deg of stroke, 0.0125 Hz)
     gps_prune: float = 0.05  # GPS: after `gps_prune_after` polls, stop points > 5 % worse than their decision's best
-    gps_prune_after: int = 1
+    gps_prune_after: int = 0  # (0: the table starts are pruned before the first poll, from their table losses)
     gps_levels: int = 4  # GPS: mesh sizes m, m/2, m/4, m/8 polled in the same batch (32 candidates per point)
     gps_poll_current_first: bool = False  # GPS: poll the current gait and twin in the first batch (else only score)
     hj_iterations: int = 2  # Hooke-Jeeves: at most this many explorations (docs/inverse.md: 2 vs 3)
