@@ -59,28 +59,34 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
 @click.option("--ensemble", type=click.IntRange(min=0), default=0, show_default=True,
               help="Train N members of each (neural) family, seeds SEED..SEED+N-1, saved as FAMILY-ensN "
                    "(0: single models).")
-@click.option("--calibration", "calibration_split", type=click.Choice(["planes", "random", "none"]), default="planes",
-              show_default=True,
-              help="How the 90 % prediction intervals are calibrated: planes = leave-one-plane-out folds drawn like "
-                   "the paper's holdout (one more fit per fold, the model trains on every training gait); random = "
-                   "a random calibration split kept out of training; none = no intervals.")
-@click.option("--calibration-fraction", type=click.FloatRange(0.01, 0.5), default=0.15, show_default=True,
-              help="With --calibration random: the share of the non-holdout gaits in the calibration split.")
+@click.option("--calibration", "calibration_split", type=click.Choice(["holdout", "planes", "random", "none"]),
+              default="holdout", show_default=True,
+              help="How the 90 % prediction intervals are calibrated: holdout = a seeded part of the paper's holdout "
+                   "gaits (a gait and its backward twin together), never trained on, the rest of the holdout "
+                   "evaluates them (falls back to planes without a holdout); planes = leave-one-plane-out folds of "
+                   "the training gaits (one more fit per fold); random = a random calibration split kept out of "
+                   "training; none = no intervals.")
+@click.option("--calibration-fraction", type=click.FloatRange(0.01, 0.9), default=None,
+              help="The calibration share: of the holdout's gaits with --calibration holdout (default 0.5), of the "
+                   "non-holdout gaits with --calibration random (default 0.15, at most 0.5).")
 @click.option("--force", is_flag=True, help="Replace models already in MODELS.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], models_dir: Path, seed: int,
           max_epochs: int | None, patience: int, threads: int, device: str, holdout: bool, ensemble: int,
-          calibration_fraction: float, calibration_split: str, force: bool, quiet: bool) -> None:
+          calibration_fraction: float | None, calibration_split: str, force: bool, quiet: bool) -> None:
     """Train forward models (gait -> thrust, power) on DATASET for each material and family."""
 
     from analysis.dataset import DatasetError
     from analysis.models.artifacts import model_paths, save_model
     from analysis.models.data import dataset_materials, load_material
     from analysis.models.ensemble import ensemble_name
-    from analysis.models.training import TrainSettings, train_ensemble
+    from analysis.models.training import TrainSettings, resolve_calibration, train_ensemble
     from analysis.models.training import train as train_one
     from analysis.models.validity import SHORT
 
+    if calibration_split == "random" and calibration_fraction is not None and calibration_fraction > 0.5:
+        raise click.BadParameter(f"{calibration_fraction:g}: with --calibration random at most 0.5 (the rest trains)",
+                                 param_hint="--calibration-fraction")
     if ensemble == 1:
         raise click.BadParameter("an ensemble needs at least 2 members (0: single models)", param_hint="--ensemble")
     _check_models_out(models_dir)
@@ -105,16 +111,20 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
                              holdout=holdout, cal_fraction=calibration_fraction, cal_scheme=calibration_split)
     for m in materials:
         data = datas[m]
-        split = data.split(holdout, settings.test_fraction, settings.val_fraction, settings.split_seed,
-                           calibration_fraction, calibration_split)
+        used, split, fallback = resolve_calibration(data, settings.resolved(families[0]))
         counts = split.counts()
-        if calibration_split == "planes":
+        if fallback:
+            click.echo(f"{m}: {fallback}")
+        if used.cal_scheme == "planes":
             folds = data.plane_folds(split, settings.split_seed)
             cal = (f"calibration: {len(folds)} leave-one-plane-out folds ("
                    f"{', '.join(f'{SHORT[c]} {v:g}' for (c, v), _ in folds)}), "
                    f"{sum(int(k.sum()) for _, k in folds)} gaits")
+        elif used.cal_scheme == "holdout":
+            cal = (f"calibration {counts['cal']} of the holdout's gaits (twins together), "
+                   f"{int(split.evaluation.sum())} left to evaluate the intervals")
         else:
-            cal = f"calibration {counts['cal']} ({calibration_split})"
+            cal = f"calibration {counts['cal']} ({used.cal_scheme})"
         click.echo(f"{m}: {len(data.gaits)} gaits; holdout {counts['holdout']}, train {counts['train']}, "
                    f"validation {counts['val']}, {cal}, test {counts['test']}")
         for f in families:

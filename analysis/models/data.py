@@ -30,11 +30,16 @@ def dataset_checksum(root: Path) -> str:
             from None
 
 
-#: how the prediction intervals are calibrated (docs/models.md, "Prediction intervals"): 'planes', cross-conformal
-#: over leave-one-plane-out folds (plane_folds: the model trains on every training gait, K more fits score the
-#: planes, like the paper's holdout); 'random', split conformal on a random calibration split of the pool (not
-#: trained on); 'none', no intervals
-CAL_SCHEMES = ("planes", "random", "none")
+#: how the prediction intervals are calibrated (docs/models.md, "Prediction intervals"): 'holdout', split conformal
+#: on a seeded part of the paper's holdout gaits (whole twin groups: a gait and its backward twin on one side), never
+#: trained on, the rest of the holdout kept to evaluate the intervals (`Split.evaluation`); 'planes', cross-conformal
+#: over leave-one-plane-out folds (plane_folds: the model trains on every training gait, K more fits score the planes,
+#: like the paper's holdout), the fallback where there is no holdout; 'random', split conformal on a random
+#: calibration split of the pool (not trained on); 'none', no intervals
+CAL_SCHEMES = ("holdout", "planes", "random", "none")
+#: the calibration fraction each scheme uses when none is given ('holdout': of the holdout's twin groups, 'random': of
+#: the non-holdout gaits; 'planes' and 'none' take none)
+CAL_FRACTIONS = {"holdout": 0.5, "random": 0.15, "planes": 0.0, "none": 0.0}
 
 
 #: an input takes part in the leave-one-plane-out folds when it has at least this many trained levels
@@ -43,7 +48,11 @@ FOLD_MIN_LEVELS = 4
 
 @dataclass(frozen=True)
 class Split:
-    """Boolean masks over a material's gaits: holdout (paper), test (random), validation, calibration, training."""
+    """Boolean masks over a material's gaits: holdout (paper), test (random), validation, calibration, training.
+
+    holdout, test, validation and training are disjoint and cover every gait. The calibration gaits are a part of
+    the pool (scheme 'random', taken out of training) or of the holdout (scheme 'holdout'); `evaluation` is the
+    holdout less its calibration gaits, the gaits an interval's coverage is reported on."""
 
     holdout: np.ndarray
     test: np.ndarray
@@ -54,6 +63,11 @@ class Split:
     def counts(self) -> dict[str, int]:
         """Number of gaits in each part."""
         return {k: int(getattr(self, k).sum()) for k in ("holdout", "test", "val", "cal", "train")}
+
+    @property
+    def evaluation(self) -> np.ndarray:
+        """The holdout gaits not used for calibration (all of the holdout unless the scheme is 'holdout')."""
+        return self.holdout & ~self.cal
 
 
 @dataclass
@@ -107,32 +121,55 @@ class MaterialData:
         return arr[order]
 
     def split(self, holdout: bool = True, test_fraction: float = 0.15, val_fraction: float = 0.15,
-              split_seed: int = 0, cal_fraction: float = 0.0, cal_scheme: str = "random") -> Split:
+              split_seed: int = 0, cal_fraction: float | None = 0.0, cal_scheme: str = "random") -> Split:
         """Holdout (paper, if `holdout`), then a random test and validation split of the rest (seeded, by gait_id),
-        then a calibration split (`cal_fraction` of the same pool, drawn by `cal_scheme`); the rest trains.
+        then the calibration gaits drawn by `cal_scheme` (`cal_fraction`; None: the scheme's CAL_FRACTIONS); the rest
+        of the pool trains.
 
-        Test and validation do not depend on the calibration split (the same gaits for any `cal_fraction`); with
-        `cal_fraction` 0 the split is the one of cards without calibration. The 'planes' scheme keeps no calibration
-        split (its folds come from the training gaits, `plane_folds`), so `cal_fraction` is ignored there.
+        'random': `cal_fraction` of the pool, taken out of training. 'holdout': `cal_fraction` of the holdout's twin
+        groups (`holdout_calibration`); the pool, and so training, test and validation, is the same as without
+        intervals. 'planes' and 'none' keep no calibration gaits ('planes' folds come from the training gaits,
+        `plane_folds`). Test and validation never depend on the calibration (the same gaits for any scheme and
+        fraction); with `cal_fraction` 0 the split is the one of cards without calibration.
         """
         if cal_scheme not in CAL_SCHEMES:
             raise ValueError(f"unknown calibration scheme {cal_scheme!r}; known: {', '.join(CAL_SCHEMES)}")
+        frac = CAL_FRACTIONS[cal_scheme] if cal_fraction is None else float(cal_fraction)
         g = self.gaits
         held = in_holdout(g.frequency_hz, g.stroke_amplitude_deg, g.pitch_amplitude_deg, g.stroke_pitch_offset_deg)
-        held = held if holdout else np.zeros(len(g), bool)
+        held = np.asarray(held, bool) if holdout else np.zeros(len(g), bool)
         pool = np.flatnonzero(~held)
         pool = pool[np.argsort(g.gait_id.to_numpy()[pool], kind="stable")]
         perm = np.random.default_rng(split_seed).permutation(pool)
         n_test = int(round(test_fraction * len(perm)))
         n_val = int(round(val_fraction * len(perm)))
-        n_cal = int(round(cal_fraction * len(perm))) if cal_scheme == "random" else 0
+        n_cal = int(round(frac * len(perm))) if cal_scheme == "random" else 0
         rest = perm[n_test + n_val:]
         cal_idx = rest[:n_cal]
         masks = [np.zeros(len(g), bool) for _ in range(4)]
         for mask, idx in zip(masks, (perm[:n_test], perm[n_test:n_test + n_val], rest, cal_idx), strict=True):
             mask[idx] = True
         masks[2] &= ~masks[3]
+        if cal_scheme == "holdout":
+            masks[3] = self.holdout_calibration(held, frac, split_seed)
         return Split(held, *masks)
+
+    def twin_groups(self) -> np.ndarray:
+        """(N,) int: one group number per distinct (frequency, stroke, pitch, offset), so a gait and its backward
+        twin (same inputs, the other direction) share one; numbered in the inputs' sorted order."""
+        keys = np.round(self.x[:, :4], 6)
+        return np.unique(keys, axis=0, return_inverse=True)[1].reshape(-1)
+
+    def holdout_calibration(self, held: np.ndarray, fraction: float, seed: int = 0) -> np.ndarray:
+        """The mask of the calibration gaits drawn from the holdout `held`: round(fraction x its twin groups) groups
+        chosen by a generator seeded with (seed, 17), every gait of a chosen group (a gait and its backward twin are
+        correlated, so they go to the same side: calibration or evaluation). Depends on the gaits' inputs and the
+        seed only, never on measured values."""
+        groups = self.twin_groups()
+        held_groups = np.unique(groups[held])
+        n = int(round(fraction * len(held_groups)))
+        chosen = np.random.default_rng([seed, 17]).permutation(held_groups)[:n]
+        return held & np.isin(groups, chosen)
 
     def plane_folds(self, split: Split, seed: int = 0) -> list[tuple[tuple[str, float], np.ndarray]]:
         """Leave-one-plane-out calibration folds, drawn like the paper's holdout: for each continuous input with at

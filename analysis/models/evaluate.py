@@ -69,11 +69,27 @@ def runtime(model: ForwardModel, x: np.ndarray, clock: Callable[[], float], reps
     return float(np.median(times) * 1e6), float(per_s)
 
 
+def calibration_gaits(card: dict[str, Any], data: MaterialData) -> np.ndarray:
+    """(N,) bool: the gaits of `data` that calibrated the card's intervals (by the ids the card stores; cards
+    without stored ids: the calibration split recomputed from the card's training settings)."""
+    ids = (card.get("calibration") or {}).get("gait_ids")
+    if ids is not None:
+        return data.gaits.gait_id.isin(set(ids)).to_numpy()
+    t = card["training"]
+    return data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"],
+                      t.get("cal_fraction", 0.0), t.get("cal_scheme", "random")).cal
+
+
 def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: Callable[[], float]) -> list[dict]:
     t = card["training"]
     split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"],
                        t.get("cal_fraction", 0.0), t.get("cal_scheme", "random"))
     held = data.split(True, t["test_fraction"], t["val_fraction"], t["split_seed"]).holdout
+    # never a figure on a gait that calibrated the intervals: a card calibrated on part of the holdout ('holdout'
+    # scheme) is evaluated on the rest of it
+    cal = calibration_gaits(card, data) if model.calibration is not None else np.zeros(len(data.gaits), bool)
+    n_cal_held = int((held & cal).sum())
+    held = held & ~cal
     same = card["dataset"]["checksum_sha256"] == data.checksum
     pred = model.predict(data.x.astype(np.float32)).astype(np.float64)
     err = np.abs(pred - data.y)
@@ -87,6 +103,8 @@ def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: 
         note = [] if same else ["dataset differs from the training dataset"]
         if name == "holdout" and not t["holdout"]:
             note.append("holdout was in training")
+        if name == "holdout" and n_cal_held:
+            note.append(f"holdout less its {n_cal_held} calibration gaits")
         if model.calibration is None:
             note.append("no intervals (retrain)")
         e, noise = err[m].mean(axis=0), data.noise[m].mean(axis=0)
@@ -179,4 +197,5 @@ def coverage_table(table: pd.DataFrame) -> pd.DataFrame:
     return table.loc[table.thrust_cover90.notna(), cols].reset_index(drop=True)
 
 
-__all__ = ["coverage_table", "evaluate", "interval_metrics", "ranking", "runtime", "to_markdown", "to_text"]
+__all__ = ["calibration_gaits", "coverage_table", "evaluate", "interval_metrics", "ranking", "runtime", "to_markdown",
+           "to_text"]

@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from analysis.models.base import ForwardNet
 from analysis.models.calibration import fit_calibration
-from analysis.models.data import MaterialData, Split
+from analysis.models.data import CAL_FRACTIONS, MaterialData, Split
 from analysis.models.ensemble import Ensemble
 from analysis.models.families import Family, get_family
 from analysis.models.validity import build_validity
@@ -41,11 +41,13 @@ class TrainSettings:
     test_fraction: float = 0.15
     val_fraction: float = 0.15
     split_seed: int = 0
-    #: how the prediction intervals are calibrated (docs/models.md, analysis.models.data.CAL_SCHEMES): 'planes'
-    #: (leave-one-plane-out folds of the training gaits, one more fit per fold; the model trains on all of them) or
+    #: how the prediction intervals are calibrated (docs/models.md, analysis.models.data.CAL_SCHEMES): 'holdout'
+    #: (cal_fraction of the paper's holdout gaits, whole twin groups, never trained on; the rest of the holdout
+    #: evaluates them; without enough holdout gaits it falls back to 'planes', `resolve_calibration`), 'planes'
+    #: (leave-one-plane-out folds of the training gaits, one more fit per fold; the model trains on all of them),
     #: 'random' (a calibration split of cal_fraction of the non-holdout gaits, not trained on); 'none': no intervals
-    cal_scheme: str = "planes"
-    cal_fraction: float = 0.15
+    cal_scheme: str = "holdout"
+    cal_fraction: float | None = None  # None: the scheme's default (analysis.models.data.CAL_FRACTIONS)
     architecture: dict[str, Any] = field(default_factory=dict)
 
     def resolved(self, family: str) -> TrainSettings:
@@ -54,6 +56,9 @@ class TrainSettings:
         s = copy.deepcopy(self)
         s.max_epochs = int(row.max_epochs) if s.max_epochs is None else s.max_epochs
         s.lr = float(row.lr) if s.lr is None else s.lr
+        if s.cal_scheme not in CAL_FRACTIONS:
+            raise ValueError(f"unknown calibration scheme {s.cal_scheme!r}; known: {', '.join(CAL_FRACTIONS)}")
+        s.cal_fraction = CAL_FRACTIONS[s.cal_scheme] if s.cal_fraction is None else float(s.cal_fraction)
         return s
 
     def as_dict(self) -> dict[str, Any]:
@@ -159,8 +164,33 @@ def _fit_network(model: ForwardNet, row: Family, data: MaterialData, split: Spli
     return {"epochs_run": epoch + 1, "best_epoch": best[1], "best_val_mse_normalised": best[0]}
 
 
+#: the 'holdout' scheme needs at least this many calibration gaits (and as many left to evaluate on); below, it
+#: falls back to 'planes'. 20 scores make the 90 % quantile the 19th of 20 (finite; 9 is the least), and a campaign
+#: with fewer holdout gaits has no holdout worth the name
+HOLDOUT_CAL_MIN = 20
+
+
 def _split(data: MaterialData, s: TrainSettings) -> Split:
     return data.split(s.holdout, s.test_fraction, s.val_fraction, s.split_seed, s.cal_fraction, s.cal_scheme)
+
+
+def resolve_calibration(data: MaterialData, settings: TrainSettings) -> tuple[TrainSettings, Split, str]:
+    """The settings with the calibration scheme that applies to `data`, its split, and why it changed ('' if not).
+
+    'holdout' needs the paper's holdout kept out of training and at least HOLDOUT_CAL_MIN gaits on each side
+    (calibration, evaluation); otherwise 'planes' (leave-one-plane-out folds of the training gaits) replaces it, and
+    the card records 'planes' (evaluate and report recompute the split from it). `settings` must be resolved."""
+    s = copy.deepcopy(settings)
+    split = _split(data, s)
+    if s.cal_scheme != "holdout":
+        return s, split, ""
+    n_cal, n_eval = int(split.cal.sum()), int(split.evaluation.sum())
+    if min(n_cal, n_eval) >= HOLDOUT_CAL_MIN:
+        return s, split, ""
+    why = ("the paper's holdout is in training (--no-holdout)" if not s.holdout else
+           f"the holdout gives {n_cal} calibration and {n_eval} evaluation gaits (fewer than {HOLDOUT_CAL_MIN})")
+    s.cal_scheme, s.cal_fraction = "planes", CAL_FRACTIONS["planes"]
+    return s, _split(data, s), f"holdout calibration not possible ({why}): leave-one-plane-out folds instead"
 
 
 def _fit_one(data: MaterialData, row: Family, s: TrainSettings, split: Split, dev: torch.device,
@@ -209,11 +239,21 @@ def _calibrate(model: ForwardNet | Ensemble, data: MaterialData, row: Family, s:
                members: int, progress: bool) -> dict[str, Any] | None:
     """The calibration section (analysis.models.calibration) by s.cal_scheme; None for 'none' or nothing to score.
 
-    'random': the trained model scored on the calibration split. 'planes': for each leave-one-plane-out fold
-    (MaterialData.plane_folds) the same kind of model (same seeds, same settings) fitted without the fold's gaits
-    scores them; the scores of every fold are pooled (cross-conformal)."""
+    'holdout': the trained model scored on the holdout's calibration gaits (their ids go into the card, so evaluate
+    reports coverage on the other holdout gaits only). 'random': the trained model scored on the calibration split.
+    'planes': for each leave-one-plane-out fold (MaterialData.plane_folds) the same kind of model (same seeds, same
+    settings) fitted without the fold's gaits scores them; the scores of every fold are pooled (cross-conformal)."""
     x, y = data.x, data.y
     base = {"split": s.cal_scheme, "split_seed": s.split_seed}
+    if s.cal_scheme == "holdout":
+        if not split.cal.any():
+            return None
+        mu, spread = _mean_spread(model, x[split.cal])
+        return fit_calibration(y[split.cal], mu, spread, {
+            **base, "fraction": s.cal_fraction, "evaluation_gaits": int(split.evaluation.sum()),
+            "gait_ids": [str(v) for v in data.gaits.gait_id.to_numpy()[split.cal]],
+            "note": "split conformal on a seeded part of the paper's holdout (whole twin groups), not trained on; "
+                    "the rest of the holdout (evaluation_gaits) is what coverage is reported on"})
     if s.cal_scheme == "random":
         if not split.cal.any():
             return None
@@ -242,11 +282,20 @@ def _calibrate(model: ForwardNet | Ensemble, data: MaterialData, row: Family, s:
                 "settings fitted without them (the final model trains on every training gait)"})
 
 
+def _with_fallback(calibration: dict[str, Any] | None, fallback: str) -> dict[str, Any] | None:
+    """The calibration section with `requested: holdout` and the reason when the holdout scheme fell back."""
+    if calibration is not None and fallback:
+        calibration = {**calibration, "requested": "holdout", "fallback": fallback}
+    return calibration
+
+
 def _finish(model: ForwardNet | Ensemble, data: MaterialData, s: TrainSettings, split: Split, dev: torch.device,
             info: dict[str, Any], calibration: dict[str, Any] | None) -> dict[str, Any]:
     """The training report: settings, split counts, device, fit, metrics, validity domain and calibration."""
     x, y = data.x, data.y
     parts = ("train", "val", "test", "holdout", "cal") if split.cal.any() else ("train", "val", "test", "holdout")
+    if (split.cal & split.holdout).any():
+        parts += ("evaluation",)  # the holdout less its calibration gaits
     metrics = {k: mae(model, x[getattr(split, k)], y[getattr(split, k)]) for k in parts}
     return {"settings": s.as_dict(), "split": split.counts(), "device": str(dev), "fit": info, "metrics": metrics,
             "validity": build_validity(x[split.train]), "calibration": calibration}
@@ -258,14 +307,13 @@ def train(data: MaterialData, family: str, settings: TrainSettings | None = None
 
     The report holds the resolved settings, the split counts, the device, the metrics on every split, the validity
     domain (analysis.models.validity) and the calibration of its prediction intervals (absolute residuals,
-    `_calibrate`; None with cal_scheme 'none').
+    `_calibrate`, by the scheme `resolve_calibration` settles; None with cal_scheme 'none').
     """
     row = get_family(family)
-    s = (settings or TrainSettings()).resolved(family)
-    split = _split(data, s)
+    s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
     with torch_threads(s.threads):
         model, infos, dev = _fit(data, row, s, split, 0, progress)
-        calibration = _calibrate(model, data, row, s, split, 0, progress)
+        calibration = _with_fallback(_calibrate(model, data, row, s, split, 0, progress), fallback)
         report = _finish(model, data, s, split, dev, infos[0], calibration)
     return model, report  # type: ignore[return-value]
 
@@ -281,11 +329,10 @@ def train_ensemble(data: MaterialData, family: str, members: int = 5, settings: 
     if row.closed_form:
         raise ValueError(f"{family} is fitted in closed form: its members would be identical; ensembles take a "
                          f"trained (neural) family")
-    s = (settings or TrainSettings()).resolved(family)
-    split = _split(data, s)
+    s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
     with torch_threads(s.threads):
         ens, fits, dev = _fit(data, row, s, split, members, progress)
-        calibration = _calibrate(ens, data, row, s, split, members, progress)
+        calibration = _with_fallback(_calibrate(ens, data, row, s, split, members, progress), fallback)
         report = _finish(ens, data, s, split, dev, {"members": fits}, calibration)
     report["ensemble"] = {"members": members, "seeds": [f["seed"] for f in fits],
                           "spread": "population standard deviation across the members (ddof 0)"}

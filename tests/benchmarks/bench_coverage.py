@@ -1,19 +1,22 @@
 """Benchmark: coverage of the calibrated 90 % prediction intervals on the paper's holdout (issue 16, acceptance).
 
     python tests/benchmarks/bench_coverage.py CACHE [--materials rigid,pdms-1-10,pdms-1-20] [--lstm]
-                                                    [--record-only] [--calibration planes,random]
-                                                    [--fraction 0.15] [--members 5] [--beta 0,0.3,1,inf]
+                                                    [--record-only] [--calibration holdout,planes,random]
+                                                    [--fraction F] [--members 5] [--resplits 200]
+                                                    [--study-fractions 0.3,0.5,0.7]
 
 For each fin: record the paper's table WITH backward twins (1,728 gaits) from sim://MATERIAL?seed=1&speed=max with
 the real `finbench run` (one fin at a time: parallel runs on two cores lose samples), extract it, then train a
 5-DNN ensemble (and with --lstm the single LSTM) on the training split, calibrate it (docs/models.md, "Prediction
-intervals") and print, per target, the 90 % interval coverage, mean width and (ensembles) the spread-vs-error
-Spearman correlation on the holdout (domain.tables.in_holdout, also split by how many holdout planes a gait lies
-on) and the test split. Target: 88-92 % on the holdout for every fin, thrust and power. --beta also prints the
-holdout coverage had the ensemble's spread floor been another multiple of the median spread (from the card's
-stored residuals and spreads, no retraining). CACHE keeps the campaigns, datasets and models
-(CACHE/models/SCHEME-FRACTION): a rerun measures only (delete that folder to retrain). Figures are printed, never
-asserted. Measured table: docs/models.md, "Coverage on the simulated campaigns".
+intervals"; default: half of the holdout's twin groups, seed 0) and print, per target, the 90 % interval coverage,
+mean width and (ensembles) the spread-vs-error Spearman correlation on the holdout gaits NOT used for calibration
+(the acceptance's figure; also split by how many holdout planes a gait lies on) and on the test split. Target:
+88-92 % for every fin, thrust and power. With the holdout scheme, --resplits also recalibrates the same models on
+other seeded draws of the holdout (no retraining) at each --study-fractions, and prints the coverage's mean, sd and
+share of draws inside the band, the same for draws of single gaits (twins apart) and, at 0.5, other scores (spread
+floors, constant width). CACHE keeps the campaigns, datasets and models (CACHE/models/SCHEME-FRACTION): a rerun
+measures only (delete that folder to retrain). Figures are printed, never asserted. Measured table: docs/models.md,
+"Coverage on the simulated campaigns".
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import numpy as np  # noqa: E402
 
 from analysis.models.artifacts import model_paths, save_model  # noqa: E402
+from analysis.models.calibration import conformal_quantile  # noqa: E402
 from analysis.models.data import MaterialData, load_material  # noqa: E402
-from analysis.models.evaluate import interval_metrics  # noqa: E402
+from analysis.models.evaluate import calibration_gaits, interval_metrics  # noqa: E402
 from analysis.models.predict import ForwardModel  # noqa: E402
 from analysis.models.training import TrainSettings, torch_threads, train, train_ensemble  # noqa: E402
 from domain.materials import MATERIALS  # noqa: E402
@@ -62,9 +66,10 @@ def dataset_for(cache: Path, material: str) -> Path:
     return out
 
 
-def model_for(cache: Path, data: MaterialData, name: str, scheme: str, fraction: float, members: int) -> ForwardModel:
+def model_for(cache: Path, data: MaterialData, name: str, scheme: str, fraction: float | None,
+              members: int) -> ForwardModel:
     """CACHE/models/<scheme>-<fraction>/MATERIAL/NAME: trained (DNN ensemble or the single LSTM) unless there."""
-    models = cache / "models" / f"{scheme}-{fraction:g}"
+    models = cache / "models" / f"{scheme}-{'default' if fraction is None else f'{fraction:g}'}"
     card = model_paths(models, data.material, name)[1]
     if not card.exists():
         settings = TrainSettings(seed=0, cal_fraction=fraction, cal_scheme=scheme)
@@ -74,8 +79,9 @@ def model_for(cache: Path, data: MaterialData, name: str, scheme: str, fraction:
         else:
             model, report = train(data, name, settings, progress=False)
         save_model(model, data, report, models, overwrite=True)
-        print(f"  trained {data.material} {name} ({scheme} calibration, {report['calibration']['gaits']} gaits) in "
-              f"{time.perf_counter() - t0:.0f} s; split {report['split']}", flush=True)
+        print(f"  trained {data.material} {name} ({report['settings']['cal_scheme']} calibration, "
+              f"{report['calibration']['gaits']} gaits) in {time.perf_counter() - t0:.0f} s; split {report['split']}",
+              flush=True)
     return ForwardModel.load(card)
 
 
@@ -89,13 +95,15 @@ def planes(data: MaterialData) -> np.ndarray:
 
 
 def measure(fm: ForwardModel, data: MaterialData) -> list[dict]:
-    """Rows of the coverage table: holdout (and by number of holdout planes), test and the calibration split."""
+    """Rows of the coverage table: the holdout less the gaits that calibrated the intervals (the acceptance's
+    figure; all of the holdout for the planes/random schemes), by number of holdout planes, and the test split."""
     t = fm.card["training"]
     split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"], t["cal_fraction"],
                        t["cal_scheme"])
+    held = split.holdout & ~calibration_gaits(fm.card, data)
     k = planes(data)
-    parts = {"holdout": split.holdout, "test": split.test,
-             "holdout, 1 plane": split.holdout & (k == 1), "holdout, 2+ planes": split.holdout & (k >= 2)}
+    parts = {"holdout (not calibration)": held, "test": split.test,
+             "  of it 1 plane": held & (k == 1), "  of it 2+ planes": held & (k >= 2)}
     rows = []
     for name, m in parts.items():
         r = interval_metrics(fm, data.x[m], data.y[m])
@@ -107,31 +115,77 @@ def measure(fm: ForwardModel, data: MaterialData) -> list[dict]:
     return rows
 
 
-def beta_study(fm: ForwardModel, data: MaterialData, fractions: list[float]) -> None:
-    """Holdout coverage and mean width had the spread's floor beta been another fraction of the median calibration
-    spread (inf: constant width), recomputed from the card's stored residuals and spreads (no retraining)."""
-    from analysis.models.base import TARGETS
-    from analysis.models.calibration import conformal_quantile, decode_f32
+#: the scores the resplit study compares: name -> beta as a multiple of the median calibration spread (None: the
+#: constant width of absolute residuals). 1 is finbench's (analysis.models.calibration.BETA_FRACTION)
+SCORES = {"spread + median": 1.0, "spread + 0.3 median": 0.3, "spread alone": 0.0, "constant": None}
 
+
+def _cover_width(res: np.ndarray, sp: np.ndarray | None, cal: np.ndarray, ev: np.ndarray,
+                 beta_frac: float | None) -> tuple[float, float]:
+    """Coverage on `ev` and mean width of the 90 % split-conformal interval calibrated on `cal` (one target)."""
+    if beta_frac is None or sp is None:
+        q = conformal_quantile(res[cal], 0.9)
+        return float((res[ev] <= q).mean()), 2 * q
+    beta = max(beta_frac * float(np.median(sp[cal])), 1e-9)
+    q = conformal_quantile(res[cal] / (sp[cal] + beta), 0.9)
+    half = q * (sp[ev] + beta)
+    return float((res[ev] <= half).mean()), float(2 * half.mean())
+
+
+def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int, fractions: list[float]) -> list[str]:
+    """How the holdout scheme's coverage varies with the calibration draw, with no retraining: the model's
+    residuals and spreads on the holdout, recalibrated on `seeds` seeded draws (MaterialData.holdout_calibration)
+    for each fraction and evaluated on the rest. Prints mean, sd and share of draws inside 88-92 % per target, for
+    finbench's score; at 0.5 also per score (SCORES: width and coverage on 1 / 2+ holdout planes) and for draws
+    of single gaits (twins apart). The seed-0 draw at finbench's fraction is the card's; no choice here is made
+    per draw."""
     t = fm.card["training"]
-    split = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"], t["cal_fraction"],
-                       t["cal_scheme"])
-    x, y = data.x[split.holdout].astype(np.float32), data.y[split.holdout]
-    mu, spread = fm.predict_spread(x)
-    for frac in fractions:
-        cells = []
-        for k, name in enumerate(TARGETS):
-            c = fm.card["calibration"]["targets"][name]
-            res, sp = decode_f32(c["abs_residuals_f32_b64"]), decode_f32(c["spreads_f32_b64"])
-            if np.isinf(frac):
-                q, half = conformal_quantile(res, 0.9), np.full(len(x), conformal_quantile(res, 0.9))
+    held = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"]).holdout
+    mu, spread = fm.predict_spread(data.x.astype(np.float32))
+    res = np.abs(data.y - mu.astype(np.float64))
+    sp = spread.astype(np.float64) if fm.members > 1 else None
+    k = planes(data)
+    lines = []
+    own = SCORES["spread + median"] if fm.members > 1 else None
+
+    def draws(frac: float, twins: bool = True):
+        idx = np.flatnonzero(held)
+        for seed in range(seeds):
+            if twins:
+                cal = data.holdout_calibration(held, frac, seed)
             else:
-                beta = max(frac * float(np.median(sp)), 1e-9)
-                q = conformal_quantile(res / (sp + beta), 0.9)
-                half = q * (spread[:, k] + beta)
-            cover = float((np.abs(y[:, k] - mu[:, k]) <= half).mean())
-            cells.append(f"{name} {100 * cover:.1f} % width {2 * half.mean():.4f}")
-        print(f"  {data.material} beta = {frac:g} x median spread: {' | '.join(cells)}", flush=True)
+                cal = np.zeros(len(held), bool)
+                cal[np.random.default_rng([seed, 18]).permutation(idx)[:int(round(frac * len(idx)))]] = True
+            yield cal, held & ~cal
+
+    def summary(cov: np.ndarray) -> str:
+        inside = np.mean((cov >= 0.88) & (cov <= 0.92))
+        return f"{100 * cov.mean():.1f} +- {100 * cov.std():.1f} % (in band {100 * inside:.0f} %)"
+
+    for frac in fractions:
+        for twins in ((True, False) if frac == 0.5 else (True,)):
+            cells = []
+            for j, name in enumerate(("thrust", "power")):
+                s_j = None if sp is None else sp[:, j]
+                cov = np.array([_cover_width(res[:, j], s_j, c, e, own)[0] for c, e in draws(frac, twins)])
+                cells.append(f"{name} {summary(cov)}")
+            what = "twin groups" if twins else "single gaits"
+            lines.append(f"  {data.material} {fm.name} fraction {frac:g} ({what}, {seeds} draws): " + " | ".join(cells))
+    if sp is not None and 0.5 in fractions:
+        for score, bf in SCORES.items():
+            cells = []
+            for j, name in enumerate(("thrust", "power")):
+                out = np.array([(*_cover_width(res[:, j], sp[:, j], c, e, bf),
+                                 _cover_width(res[:, j], sp[:, j], c, e & (k == 1), bf)[0],
+                                 _cover_width(res[:, j], sp[:, j], c, e & (k >= 2), bf)[0])
+                                for c, e in draws(0.5)])
+                m = out.mean(axis=0)
+                cells.append(f"{name} cover {100 * m[0]:.1f} % width {m[1]:.4f} (1 plane {100 * m[2]:.1f} %, "
+                             f"2+ {100 * m[3]:.1f} %)")
+            lines.append(f"  {data.material} {fm.name} score '{score}': " + " | ".join(cells))
+    for line in lines:
+        print(line, flush=True)
+    return lines
 
 
 def print_table(rows: list[dict]) -> None:
@@ -153,17 +207,20 @@ def main() -> None:
     ap.add_argument("cache", type=Path, help="folder for campaigns, datasets and models (reused by reruns)")
     ap.add_argument("--materials", default=",".join(MATERIALS))
     ap.add_argument("--record-only", action="store_true", help="record and extract, nothing else")
-    ap.add_argument("--calibration", default="planes", help="calibration schemes to compare (planes,random)")
-    ap.add_argument("--fraction", type=float, default=0.15, help="calibration fraction of the non-holdout gaits")
+    ap.add_argument("--calibration", default="holdout", help="calibration schemes to compare (holdout,planes,random)")
+    ap.add_argument("--fraction", type=float, default=None, help="calibration fraction (default: the scheme's)")
     ap.add_argument("--members", type=int, default=5)
     ap.add_argument("--lstm", action="store_true", help="also the single LSTM (constant-width intervals)")
-    ap.add_argument("--beta", default="", help="also: holdout coverage with other spread floors, e.g. 0,0.1,1,inf")
+    ap.add_argument("--resplits", type=int, default=200,
+                    help="holdout scheme: recalibrate on this many seeded draws of the holdout (0: none)")
+    ap.add_argument("--study-fractions", default="0.3,0.5,0.7", help="calibration fractions of the resplit study")
     args = ap.parse_args()
     materials = [m.strip() for m in args.materials.split(",") if m.strip()]
     datasets = {m: dataset_for(args.cache, m) for m in materials}
     if args.record_only:
         return
-    rows = []
+    rows, study = [], []
+    fractions = [float(v) for v in args.study_fractions.split(",") if v.strip()]
     with torch_threads(1):
         for m, ds in datasets.items():
             data = load_material(ds, m)
@@ -172,9 +229,12 @@ def main() -> None:
                 for name, members in names:
                     fm = model_for(args.cache, data, name, scheme, args.fraction, members)
                     rows += measure(fm, data)
-                    if args.beta and members > 1:
-                        beta_study(fm, data, [float(v) for v in args.beta.split(",")])
+                    if args.resplits and fm.card["training"]["cal_scheme"] == "holdout":
+                        study += resplit_study(fm, data, args.resplits, fractions)
     print_table(rows)
+    if study:
+        print("\nresplit study (the same models recalibrated on other seeded draws of the holdout):")
+        print("\n".join(study))
 
 
 if __name__ == "__main__":

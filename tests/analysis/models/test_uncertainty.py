@@ -216,12 +216,13 @@ def test_predict_sigma_interval_covers_about_90_percent(ensemble_run, trained, d
 
 
 def test_plane_folds_calibrate_for_the_holdout(data):
-    """The default calibration: leave-one-plane-out folds (one interior level per input with >= 4 levels), the model
-    trained on every training gait (the split of a card without intervals), the holdout covered at least ~90 %
+    """The fallback calibration (no holdout): leave-one-plane-out folds (one interior level per input with >= 4
+    levels), the model trained on every training gait (the split of a card without intervals), the holdout covered
+    at least ~90 %
     (on this smooth synthetic fin with a short budget it is conservative, ~98 %), by intervals that still say
     something (much narrower than the spread of the targets)."""
-    s = TrainSettings(seed=0, max_epochs=TEST_EPOCHS["dnn"], patience=40)
-    assert s.cal_scheme == "planes"
+    assert TrainSettings().cal_scheme == "holdout"  # the default (test_calibration_holdout.py)
+    s = TrainSettings(seed=0, max_epochs=TEST_EPOCHS["dnn"], patience=40, cal_scheme="planes")
     split = data.split(cal_fraction=0.15, cal_scheme="planes")
     assert not split.cal.any() and split.counts() == data.split().counts()
     folds = data.plane_folds(split)
