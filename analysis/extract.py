@@ -31,14 +31,17 @@ def retain_freed_memory() -> bool:
     mmap each, and the heap keeps up to 64 MB free instead of returning it). Extraction makes and frees ~10 MB of
     numpy arrays per gait; by default glibc hands most of them back and every later page is a page fault, ~35 % of
     extraction's CPU on the shared machine (issue 22, docs/performance.md). Once per process; left alone where the
-    user set MALLOC_* variables or malloc is not glibc's. True when set."""
+    user set these two (MALLOC_MMAP_THRESHOLD_, MALLOC_TRIM_THRESHOLD_ or GLIBC_TUNABLES) or malloc is not glibc's.
+    True when set."""
     global _retained
     if _retained is None:
         _retained = False
-        if not any(k.startswith("MALLOC_") for k in os.environ):
+        tunables = os.environ.get("GLIBC_TUNABLES", "")
+        if not any(k in os.environ for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")) and not any(
+                k in tunables for k in ("mmap_threshold", "trim_threshold")):
             try:
                 mallopt = ctypes.CDLL(None).mallopt
-            except (OSError, AttributeError):  # not glibc (macOS, Windows)
+            except (OSError, AttributeError, TypeError):  # not glibc (macOS, Windows)
                 return False
             _retained = bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_FROM)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_FROM))
     return _retained
