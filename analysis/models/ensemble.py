@@ -91,16 +91,15 @@ class StackedDense:
         self.layers = [(torch.stack([p.layers[i][0] for p in paths]).contiguous(),
                         torch.stack([p.layers[i][1] for p in paths])[:, None, :].contiguous(),
                         paths[0].layers[i][2]) for i in range(len(paths[0].layers))]
-        self.x_mean, self.x_std, self.y_mean, self.y_std = (
-            torch.stack([getattr(p, k) for p in paths])[:, None, :].contiguous()
-            for k in ("x_mean", "x_std", "y_mean", "y_std"))
 
     def __call__(self, raw: torch.Tensor) -> torch.Tensor:
-        """(N, 5) float32 -> (M, N, 2) thrust (N) and power (W) of every member."""
-        h = (raw - self.x_mean) / self.x_std  # (M, N, 5) by broadcasting
-        for w, b, act in self.layers:
+        """(N, 5) float32 -> (M, N, 2) thrust (N) and power (W) of every member (each member's normalisation is
+        folded into its first and last layers: DenseFastPath)."""
+        w, b, act = self.layers[0]
+        h = activate_(torch.baddbmm(b, raw.expand(self.m, -1, -1), w), act)  # (M, N, width)
+        for w, b, act in self.layers[1:]:
             h = activate_(torch.baddbmm(b, h, w), act)
-        return h.mul_(self.y_std).add_(self.y_mean)
+        return h
 
 
 def _vmapped(members: nn.ModuleList) -> Callable[[torch.Tensor], torch.Tensor] | None:

@@ -110,20 +110,21 @@ def activate_(h: torch.Tensor, act: str | None) -> torch.Tensor:
 
 class DenseFastPath:
     """The forward pass of a dense family (MLP, DNN: Linear layers with ReLU/SiLU between) with the fewest torch
-    dispatches: one addmm per layer on pre-transposed weights, in-place activations, no nn.Module calls.
+    dispatches: one addmm per layer on pre-transposed weights, in-place activations, no nn.Module calls, and the
+    input z-score and the output de-normalisation folded into the first and last layers' weights (computed once in
+    float64: W1 / x_std, b1 - (x_mean / x_std) W1; WL y_std, bL y_std + y_mean), so a call does exactly the
+    affine layers and activations a bare nn.Sequential does.
 
-    Exported from the module's own tensors (copied once), so the saved weights and the card are unchanged. Same
-    kernels and order of operations as the module's forward (z-score, affine layers, activation, de-normalise);
-    outputs agree to ~1e-7 (tested to 1e-6). Module call overhead dominates at the inverse search's batch sizes
-    (tens of gaits): measured on the loaded 2-core machine, 48 gaits of the 3 x 128 DNN take ~205 us through the
-    module and ~97 us here, 1 gait 113 vs 44 us. (A pure-numpy version was slower: OpenBLAS sgemm and
-    scipy's expit lose to torch's kernels at these sizes.) Call it under torch.inference_mode.
+    Exported from the module's own tensors (copied once), so the saved weights and the card are unchanged. Outputs
+    agree with the module's forward to ~1e-7 relative (tested to 1e-6; folding reassociates the first and last
+    layers' sums). Module call overhead dominates at the inverse search's batch sizes (tens of gaits): measured on
+    the loaded 2-core machine, 48 gaits of the 3 x 128 DNN take ~205 us through the module and ~97 us here, 1 gait
+    113 vs 44 us. (A pure-numpy version was slower: OpenBLAS sgemm and scipy's expit lose to torch's kernels at
+    these sizes.) Call it under torch.inference_mode, or with inputs that do not require grad.
     """
 
-    def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor, str | None]], x_mean: torch.Tensor,
-                 x_std: torch.Tensor, y_mean: torch.Tensor, y_std: torch.Tensor) -> None:
-        self.layers = layers  # (weight transposed (in, out), bias (out,), activation after it or None)
-        self.x_mean, self.x_std, self.y_mean, self.y_std = x_mean, x_std, y_mean, y_std
+    def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor, str | None]]) -> None:
+        self.layers = layers  # (weight transposed (in, out), bias (out,), activation after it or None), folded
 
     @classmethod
     def from_net(cls, net: nn.Module) -> DenseFastPath | None:
@@ -144,15 +145,25 @@ class DenseFastPath:
                 layers.append((m.weight.detach().t().contiguous(), m.bias.detach().clone(), act))
             elif not isinstance(m, (nn.SiLU, nn.ReLU)):
                 return None
-        buf = [getattr(net, k).detach().clone() for k in ("x_mean", "x_std", "y_mean", "y_std")]
-        return cls(layers, *buf)
+        if not layers:
+            return None
+        x_mean, x_std, y_mean, y_std = (getattr(net, k).detach().double() for k in ("x_mean", "x_std", "y_mean",
+                                                                                      "y_std"))
+        if layers[0][0].shape[0] != x_mean.numel() or layers[-1][0].shape[1] != y_std.numel():
+            return None  # not a z-scored inputs -> outputs stack (e.g. a net whose Linear outputs a history)
+        folded = [(w.double(), b.double(), act) for w, b, act in layers]
+        w, b, act = folded[0]
+        folded[0] = (w / x_std[:, None], b - (x_mean / x_std) @ w, act)
+        w, b, act = folded[-1]
+        folded[-1] = (w * y_std[None, :], b * y_std + y_mean, act)
+        return cls([(w.float().contiguous(), b.float().contiguous(), act) for w, b, act in folded])
 
     def __call__(self, raw: torch.Tensor) -> torch.Tensor:
         """(N, 5) float32 raw gait values -> (N, 2) thrust (N) and power (W)."""
-        h = (raw - self.x_mean) / self.x_std
+        h = raw
         for w, b, act in self.layers:
             h = activate_(torch.addmm(b, h, w), act)
-        return h.mul_(self.y_std).add_(self.y_mean)
+        return h
 
 
 class LstmFastPath:

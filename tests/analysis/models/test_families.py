@@ -183,8 +183,9 @@ def test_a_new_row_trains_with_its_defaults_and_loads_like_the_built_ins(tiny_mo
         np.testing.assert_allclose(out, model(torch.from_numpy(x)).numpy(), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(fm.predict(x[3]), out[3], rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(fm.predict_history(x).mean(axis=1), out, atol=1e-5)  # histories: its row says so
-    # structurally a dense stack, but its row says no fast path (which would return the history, not its mean)
-    assert DenseFastPath.from_net(fm.net) is not None and fm.fast is None
+    # a Linear stack, but its row says no fast path (which would return the history, not its mean), and the fast
+    # path itself refuses a stack whose outputs are not the two z-scored targets (it could not fold them)
+    assert fm.fast is None and DenseFastPath.from_net(fm.net) is None
 
 
 def test_the_histories_flag_decides_the_history_loss(tiny, data, monkeypatch):
@@ -235,7 +236,8 @@ def test_the_batch_cost_flag_decides_the_search(tiny_models, monkeypatch):
     assert out[True][1] > 2 * out[False][1]  # sequential: one call per exploratory coordinate
     gps_costly, gps_cheap = out[True][2], out[False][2]
     assert gps_costly.evaluations < gps_cheap.evaluations  # duplicate gaits predicted once
-    np.testing.assert_allclose(gps_costly.loss, gps_cheap.loss, rtol=1e-6)
+    # the same decisions: float32 predictions of a gait differ by rounding with the batch it is computed in
+    np.testing.assert_allclose(gps_costly.loss, gps_cheap.loss, rtol=1e-5, atol=1e-6)
 
 
 def test_the_cli_trains_and_evaluates_a_new_row(tiny, dataset_dir, tmp_path):
