@@ -132,13 +132,14 @@ def _cover_width(res: np.ndarray, sp: np.ndarray | None, cal: np.ndarray, ev: np
     return float((res[ev] <= half).mean()), float(2 * half.mean())
 
 
-def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int, fractions: list[float]) -> list[str]:
+def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int,
+                  fractions: list[float]) -> tuple[list[str], np.ndarray | None]:
     """How the holdout scheme's coverage varies with the calibration draw, with no retraining: the model's
     residuals and spreads on the holdout, recalibrated on `seeds` seeded draws (MaterialData.holdout_calibration)
     for each fraction and evaluated on the rest. Prints mean, sd and share of draws inside 88-92 % per target, for
     finbench's score; at 0.5 also per score (SCORES: width and coverage on 1 / 2+ holdout planes) and for draws
     of single gaits (twins apart). The seed-0 draw at finbench's fraction is the card's; no choice here is made
-    per draw."""
+    per draw. Returns the lines and, at fraction 0.5, the (seeds, 2) coverages of the twin-group draws."""
     t = fm.card["training"]
     held = data.split(t["holdout"], t["test_fraction"], t["val_fraction"], t["split_seed"]).holdout
     mu, spread = fm.predict_spread(data.x.astype(np.float32))
@@ -146,6 +147,7 @@ def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int, fractions: l
     sp = spread.astype(np.float64) if fm.members > 1 else None
     k = planes(data)
     lines = []
+    per_draw = None
     own = SCORES["spread + median"] if fm.members > 1 else None
 
     def draws(frac: float, twins: bool = True):
@@ -169,6 +171,8 @@ def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int, fractions: l
                 s_j = None if sp is None else sp[:, j]
                 cov = np.array([_cover_width(res[:, j], s_j, c, e, own)[0] for c, e in draws(frac, twins)])
                 cells.append(f"{name} {summary(cov)}")
+                if frac == 0.5 and twins:
+                    per_draw = cov[:, None] if per_draw is None else np.hstack([per_draw, cov[:, None]])
             what = "twin groups" if twins else "single gaits"
             lines.append(f"  {data.material} {fm.name} fraction {frac:g} ({what}, {seeds} draws): " + " | ".join(cells))
     if sp is not None and 0.5 in fractions:
@@ -185,7 +189,7 @@ def resplit_study(fm: ForwardModel, data: MaterialData, seeds: int, fractions: l
             lines.append(f"  {data.material} {fm.name} score '{score}': " + " | ".join(cells))
     for line in lines:
         print(line, flush=True)
-    return lines
+    return lines, per_draw
 
 
 def print_table(rows: list[dict]) -> None:
@@ -219,7 +223,7 @@ def main() -> None:
     datasets = {m: dataset_for(args.cache, m) for m in materials}
     if args.record_only:
         return
-    rows, study = [], []
+    rows, study, joint = [], [], {}
     fractions = [float(v) for v in args.study_fractions.split(",") if v.strip()]
     with torch_threads(1):
         for m, ds in datasets.items():
@@ -230,11 +234,19 @@ def main() -> None:
                     fm = model_for(args.cache, data, name, scheme, args.fraction, members)
                     rows += measure(fm, data)
                     if args.resplits and fm.card["training"]["cal_scheme"] == "holdout":
-                        study += resplit_study(fm, data, args.resplits, fractions)
+                        lines, per_draw = resplit_study(fm, data, args.resplits, fractions)
+                        study += lines
+                        if per_draw is not None:
+                            joint.setdefault(name, []).append(per_draw)
     print_table(rows)
     if study:
         print("\nresplit study (the same models recalibrated on other seeded draws of the holdout):")
         print("\n".join(study))
+    for name, parts in joint.items():  # the same seed draws the same twin groups on every fin
+        cov = np.hstack(parts)
+        inside = ((cov >= 0.88) & (cov <= 0.92)).all(axis=1)
+        print(f"  {name}: all {cov.shape[1]} figures ({len(parts)} fins x thrust, power) inside 88-92 % in "
+              f"{100 * inside.mean():.1f} % of the {len(cov)} draws (fraction 0.5)")
 
 
 if __name__ == "__main__":
