@@ -1,4 +1,5 @@
-"""Calibrated prediction intervals: split conformal regression on held-out gaits (the calibration split).
+"""Calibrated prediction intervals: split conformal regression on held-out gaits (the calibration gaits: by default a
+seeded half of the paper's holdout, analysis.models.data.MaterialData.holdout_calibration).
 
 An ensemble is calibrated on normalised residuals |y - mu| / (s + beta), s the spread (std across members) and beta
 a floor per target (BETA_FRACTION of the median spread over the calibration gaits, so a gait where the members
