@@ -88,7 +88,8 @@ class StackedDense:
         if len(n_layers) != 1 or len(acts) != 1:
             raise ValueError("ensemble members differ in architecture")
         self.m = len(paths)
-        self.layers = [(torch.stack([p.layers[i][0] for p in paths]).contiguous(),
+        # (M, in, out) weights as transposed views of (M, out, in) contiguous stacks (DenseFastPath's layout)
+        self.layers = [(torch.stack([p.layers[i][0].t() for p in paths]).contiguous().transpose(1, 2),
                         torch.stack([p.layers[i][1] for p in paths])[:, None, :].contiguous(),
                         paths[0].layers[i][2]) for i in range(len(paths[0].layers))]
 

@@ -124,7 +124,7 @@ class DenseFastPath:
     """
 
     def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor, str | None]]) -> None:
-        self.layers = layers  # (weight transposed (in, out), bias (out,), activation after it or None), folded
+        self.layers = layers  # (weight (in, out): a transposed view, bias (out,), activation after it or None), folded
 
     @classmethod
     def from_net(cls, net: nn.Module) -> DenseFastPath | None:
@@ -156,7 +156,10 @@ class DenseFastPath:
         folded[0] = (w / x_std[:, None], b - (x_mean / x_std) @ w, act)
         w, b, act = folded[-1]
         folded[-1] = (w * y_std[None, :], b * y_std + y_mean, act)
-        return cls([(w.float().contiguous(), b.float().contiguous(), act) for w, b, act in folded])
+        # each weight as the transposed view of an (out, in) contiguous matrix, the layout nn.Linear hands to the
+        # BLAS: for the narrow output layer (128 -> 2) at 4096 rows an (in, out) contiguous weight took 439 us
+        # against 92 us this way (torch 2.13, one thread); the square layers are the same either way
+        return cls([(w.float().t().contiguous().t(), b.float().contiguous(), act) for w, b, act in folded])
 
     def __call__(self, raw: torch.Tensor) -> torch.Tensor:
         """(N, 5) float32 raw gait values -> (N, 2) thrust (N) and power (W)."""
