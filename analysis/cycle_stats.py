@@ -137,3 +137,13 @@ def resample_cycle(sig: Signals, start: float, end: float, bins: int) -> dict[st
     for name, x in sig.smoothed.items():
         out[name] = np.interp(when, sig.t, x)
     return out
+
+
+def resample_cycles(sig: Signals, starts: list[float], ends: list[float], bins: int
+                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """resample_cycle of several cycles at once: (the phase grid, name -> (cycles, bins) matrix), one np.interp call
+    per signal instead of one per signal and cycle (the same values: each point is interpolated on its own)."""
+    phase = (np.arange(bins) + 0.5) / bins
+    start = np.asarray(starts, dtype=float)[:, None]
+    when = start + phase * (np.asarray(ends, dtype=float)[:, None] - start)
+    return phase, {name: np.interp(when.ravel(), sig.t, x).reshape(when.shape) for name, x in sig.smoothed.items()}
