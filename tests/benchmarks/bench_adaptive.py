@@ -55,12 +55,13 @@ from domain.tables import LOWER, UPPER  # noqa: E402
 FINS = ("rigid", "pdms-1-10", "pdms-1-20")
 DOC = ROOT / "docs" / "campaign.md"
 
-def png_path(family: str) -> Path:
-    return ROOT / "docs" / f"campaign_adaptive_{family}.png"
+def png_path(family: str, table: str = "forward") -> Path:
+    return ROOT / "docs" / f"campaign_adaptive_{family}{'' if table == 'forward' else '_' + table}.png"
 
 
-def markers(family: str) -> tuple[str, str]:
-    return f"<!-- bench_adaptive:{family}:begin -->", f"<!-- bench_adaptive:{family}:end -->"
+def markers(family: str, table: str = "forward") -> tuple[str, str]:
+    key = family if table == "forward" else f"{family}:{table}"
+    return f"<!-- bench_adaptive:{key}:begin -->", f"<!-- bench_adaptive:{key}:end -->"
 
 EVAL_SEED = 20260417
 CPU_TIMES: list[float] = []  #: thread CPU seconds of the acquisition steps run in this process (one core's work)
@@ -333,6 +334,43 @@ def tank_time(material: str, table_steps: list[cp.GaitStep], chosen: list[cp.Gai
     return estimate(c, table_steps).device_s, estimate(c, chosen).device_s
 
 
+def run_seed(args: argparse.Namespace, fin: str, c: cp.Campaign, table: pd.DataFrame, evaluation: pd.DataFrame,
+             steps: list[cp.GaitStep], budget: int, tag: str, seed: int, a_points: list[int], r_points: list[int],
+             full_gp: tuple[float, float] | None) -> tuple[dict, tuple[float, float] | None]:
+    """One seed: the adaptive sequence (cached), the random order, and every strategy's curve points scored."""
+    t0 = time.perf_counter()
+    n_table = len(table)
+    seq_cache = args.cache / fin / f"adaptive_{tag}_seed{seed}_{budget}.json"
+    if seq_cache.exists() and not args.short:
+        order, times, *rest = json.loads(seq_cache.read_text())
+        cpu = rest[0] if rest else []  # older caches kept no CPU times
+        chosen = [steps[i] for i in order]
+    else:
+        order, times, chosen = adaptive_sequence(c, table, budget, seed, args.seed_gaits)
+        cpu = CPU_TIMES[-len(times):] if times else []
+        seq_cache.write_text(json.dumps([order, times, cpu]))
+    full_s, chosen_s = tank_time(fin, steps, chosen)
+    print(f"  seed {seed}: adaptive {len(order)} gaits chosen in {time.perf_counter() - t0:.0f} s "
+          f"(acquisition p95 {np.percentile(times, 95) if times else float('nan'):.3f} s)", flush=True)
+    r_order = random_sequence(c, n_table, seed)
+    rows = []
+    for name, seq, points in (("adaptive", order, a_points), ("random", r_order, r_points),
+                              ("full", list(range(n_table)), [n_table])):
+        for n in points:
+            if name == "full" and full_gp is not None:  # the GP's fit does not depend on the seed
+                gt, gp = full_gp
+            else:
+                gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
+                full_gp = (gt, gp) if name == "full" else full_gp
+            t, p = (gt, gp) if args.family == "gp" else score(fin, table.iloc[seq[:n]], evaluation, args.family,
+                                                              seed, args.max_epochs)
+            rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p,
+                         "gp_thrust_mae_n": gt, "gp_power_mae_w": gp})
+            print(f"    {name:8} n={n:4d}  {args.family}: thrust MAE {t:.4f} N  power MAE {p:.4f} W;  "
+                  f"gp: {gt:.4f} N  {gp:.4f} W", flush=True)
+    return {"rows": rows, "saved": [full_s, chosen_s], "times": times, "cpu": cpu}, full_gp
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--fins", default=",".join(FINS))
@@ -350,6 +388,8 @@ def main() -> None:
     ap.add_argument("--short", action="store_true",
                     help="1 fin, 1 seed, a 54-gait forward table, 40 evaluation gaits")
     ap.add_argument("--dense", action="store_true", help="time one step with the 448,448-gait dense grid as candidates")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="use the seeds already scored (cached per seed) and compute nothing new")
     ap.add_argument("--pool-only", action="store_true", help="only measure (and cache) the tables and evaluation sets")
     args = ap.parse_args()
     import torch
@@ -393,40 +433,32 @@ def main() -> None:
         r_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in RANDOM_POINTS})
         rows, saved, times_fin = [], [], []
         full_gp: tuple[float, float] | None = None
+        cpu_fin: list[float] = []
         steps = candidates(cp.plan(c))
         for seed in range(args.seeds):
-            t0 = time.perf_counter()
-            seq_cache = args.cache / fin / f"adaptive_{tag}_seed{seed}_{budget}.json"
-            if seq_cache.exists() and not args.short:
-                order, times = json.loads(seq_cache.read_text())
-                chosen = [steps[i] for i in order]
+            seed_cache = args.cache / fin / (f"scores_{args.family}_{args.max_epochs}_{args.eval}_{tag}_seed{seed}"
+                                             ".json")
+            if seed_cache.exists() and not args.short:  # this seed's curves, from an earlier (interrupted) run
+                got = json.loads(seed_cache.read_text())
+            elif args.cached_only:
+                print(f"  seed {seed} and later: not cached, left out (--cached-only)", flush=True)
+                break
             else:
-                order, times, chosen = adaptive_sequence(c, table, budget, seed, args.seed_gaits)
-                seq_cache.write_text(json.dumps([order, times]))
-            times_fin += times
-            full_s, chosen_s = tank_time(fin, steps, chosen)
-            saved.append((full_s, chosen_s))
-            print(f"  seed {seed}: adaptive {len(order)} gaits chosen in {time.perf_counter() - t0:.0f} s "
-                  f"(acquisition p95 {np.percentile(times, 95) if times else float('nan'):.3f} s)", flush=True)
-            r_order = random_sequence(c, n_table, seed)
-            for name, seq, points in (("adaptive", order, a_points), ("random", r_order, r_points),
-                                      ("full", list(range(n_table)), [n_table])):
-                for n in points:
-                    if name == "full" and full_gp is not None:  # the GP's fit does not depend on the seed
-                        gt, gp = full_gp
-                    else:
-                        gt, gp = gp_score(table.iloc[seq[:n]], evaluation)
-                        full_gp = (gt, gp) if name == "full" else full_gp
-                    t, p = (gt, gp) if args.family == "gp" else score(fin, table.iloc[seq[:n]], evaluation,
-                                                                      args.family, seed, args.max_epochs)
-                    rows.append({"seed": seed, "strategy": name, "n": n, "thrust_mae_n": t, "power_mae_w": p,
-                                 "gp_thrust_mae_n": gt, "gp_power_mae_w": gp})
-                    print(f"    {name:8} n={n:4d}  {args.family}: thrust MAE {t:.4f} N  power MAE {p:.4f} W;  "
-                          f"gp: {gt:.4f} N  {gp:.4f} W", flush=True)
+                got, full_gp = run_seed(args, fin, c, table, evaluation, steps, budget, tag, seed, a_points,
+                                        r_points, full_gp)
+                if not args.short:
+                    seed_cache.write_text(json.dumps(got))
+            rows += got["rows"]
+            saved.append(got["saved"])
+            times_fin += got["times"]
+            cpu_fin += got["cpu"]
+        if not saved:
+            print(f"  {fin}: no seed scored yet, left out", flush=True)
+            continue
         results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved, "acquisition_s": times_fin,
-                        "acquisition_cpu_s": list(CPU_TIMES)}
-        CPU_TIMES.clear()
-        fin_cache.write_text(json.dumps(results[fin]))
+                        "acquisition_cpu_s": cpu_fin}
+        if len(saved) == args.seeds and not args.short:
+            fin_cache.write_text(json.dumps(results[fin]))
     if args.pool_only:
         return
     all_times = [t for r in results.values() for t in r["acquisition_s"]]
@@ -437,7 +469,7 @@ def main() -> None:
     print_summary(summary)
     print(f"total {time.perf_counter() - t_start:.0f} s; load average {os.getloadavg()[0]:.2f}")
     if args.write_docs:
-        plot(results, png_path(args.family))
+        plot(results, png_path(args.family, args.table))
         write_doc(summary, args)
 
 
@@ -461,7 +493,7 @@ def summarise(results: dict[str, dict], times: list[float], cpu: list[float]) ->
         full_s = float(np.median([s[0] for s in r["saved"]]))
         chosen_s = float(np.median([s[1] for s in r["saved"]]))
         out["fins"][fin] = {
-            "n_table": r["n_table"], "budget": b, "full_thrust": full_t, "full_power": full_p,
+            "n_table": r["n_table"], "budget": b, "seeds": len(r["saved"]), "full_thrust": full_t, "full_power": full_p,
             "adaptive_thrust": a_t[b], "adaptive_power": a_p[b],
             "ratio_thrust": a_t[b] / full_t, "ratio_power": a_p[b] / full_p,
             "random_reach_thrust": reach(rt + [(r["n_table"], full_t)], a_t[b]),
@@ -476,7 +508,8 @@ def print_summary(s: dict) -> None:
           f"{s['steps']} steps (one thread); thread CPU p95 {s['acquisition_cpu_p95_s']:.3f} s over "
           f"{s['cpu_steps']} steps")
     for fin, f in s["fins"].items():
-        print(f"{fin}: full table ({f['n_table']}) thrust {f['full_thrust']:.4f} N power {f['full_power']:.4f} W; "
+        print(f"{fin} ({f['seeds']} seeds): full table ({f['n_table']}) thrust {f['full_thrust']:.4f} N power "
+              f"{f['full_power']:.4f} W; "
               f"adaptive at {f['budget']} thrust {f['adaptive_thrust']:.4f} N ({f['ratio_thrust']:.2f}x) power "
               f"{f['adaptive_power']:.4f} W ({f['ratio_power']:.2f}x); random reaches that at "
               f"{f['random_reach_thrust']:.0f} (thrust) / {f['random_reach_power']:.0f} (power) gaits; tank time "
@@ -517,9 +550,10 @@ def plot(results: dict[str, dict], path: Path) -> None:
 
 
 def write_doc(s: dict, args: argparse.Namespace) -> None:
-    begin, end = markers(args.family)
+    begin, end = markers(args.family, args.table)
     lines = [begin, "", f"Measured by `python tests/benchmarks/bench_adaptive.py --family {args.family} --fins "
-             f"{args.fins} --write-docs` ({args.seeds} seeds, family `{args.family}`, {args.eval} evaluation gaits; "
+             f"{args.fins} --table {args.table} --write-docs` (up to {args.seeds} seeds, family `{args.family}`, "
+             f"{args.eval} evaluation gaits; "
              f"load average {os.getloadavg()[0]:.1f} on a shared 2-core machine). Medians over seeds; MAE on the "
              "evaluation set; `random reaches` is the gaits at which "
              "random's median curve first reaches adaptive's error at the budget (linear between curve points; the "
@@ -528,7 +562,8 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
              "random at 25 % | random reaches (thrust / power) | tank time full -> adaptive (saved) |",
              "|---|---|---|---|---|---|---|"]
     for fin, f in s["fins"].items():
-        lines.append(f"| {fin} | {f['full_thrust']:.4f} N / {f['full_power']:.4f} W ({f['n_table']} gaits) | "
+        lines.append(f"| {fin} ({f['seeds']} seeds) | {f['full_thrust']:.4f} N / {f['full_power']:.4f} W "
+                     f"({f['n_table']} gaits) | "
                      f"{f['adaptive_thrust']:.4f} N / {f['adaptive_power']:.4f} W ({f['budget']} gaits) | "
                      f"{f['ratio_thrust']:.2f}x / {f['ratio_power']:.2f}x | {f['random_at_budget_thrust']:.4f} N / "
                      f"{f['random_at_budget_power']:.4f} W | {f['random_reach_thrust']:.0f} / "
@@ -539,7 +574,8 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
     lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
               f"{s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps "
               f"on the loaded machine{cpu}.", "",
-              f"![learning curves, {args.family}]({png_path(args.family).name})", "", end]
+              f"![learning curves, {args.family}, {args.table} table]({png_path(args.family, args.table).name})", "",
+              end]
     text = DOC.read_text()
     block = "\n".join(lines)
     if begin in text and end in text:
