@@ -77,7 +77,7 @@ def fit_calibration(y: np.ndarray, mu: np.ndarray, spread: np.ndarray | None, in
             "q": {f"{lv:g}": conformal_quantile(sc, lv) for lv in CARD_LEVELS},
             "scores_f32_b64": encode_f32(sc),
             # what the scores were made of (calibration gaits' order), so a different normalisation can be
-            # studied from the card alone (tests/benchmarks/bench_coverage.py --beta)
+            # studied from the card alone
             "abs_residuals_f32_b64": encode_f32(res[:, k]),
         }
         if spread is not None:
