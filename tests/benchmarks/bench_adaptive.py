@@ -315,6 +315,23 @@ def dense_step(material: str, cache: Path, twins: bool, measured: int = 215) -> 
             "step_cpu_s": step_cpu}
 
 
+def twin_noise(table: pd.DataFrame) -> dict[str, float]:
+    """The run-to-run noise of one measured gait, from the table's twins: a backward twin on this plant mirrors its
+    forward gait (thrust T_b = -T_f, power P_b = P_f, firmware/sim/README.md), so std(T_f + T_b) / sqrt(2) is one
+    measurement's thrust noise (an upper bound: any real asymmetry adds to it), std(P_f - P_b) / sqrt(2) its power
+    noise; and the MAE a perfect model would still score against one noisy measurement, sqrt(2 / pi) x that
+    (normal noise). {} without twins."""
+    key = ["frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg", "stroke_pitch_offset_deg"]
+    f, b = table[table.direction == 0], table[table.direction == 1]
+    if not len(b):
+        return {}
+    m = f.merge(b, on=key, suffixes=("_f", "_b"))
+    t = float((m.thrust_n_f + m.thrust_n_b).std() / math.sqrt(2))
+    p = float((m.power_w_f - m.power_w_b).std() / math.sqrt(2))
+    k = math.sqrt(2 / math.pi)
+    return {"thrust_n": t, "power_w": p, "thrust_floor": k * t, "power_floor": k * p, "pairs": len(m)}
+
+
 def reach(curve: list[tuple[int, float]], target: float) -> float:
     """The gaits at which a learning curve (n, error; n ascending) first reaches `target` (linear between points;
     inf if never)."""
@@ -425,8 +442,13 @@ def main() -> None:
         tag = f"{args.table}_{args.seed_gaits}"
         fin_cache = (args.cache / fin / f"results_{args.family}_{args.seeds}_{args.max_epochs}_{args.eval}_"
                                         f"{tag}.json")
+        floor = twin_noise(table)
+        if floor:
+            print(f"  measurement noise from the twins (upper bound): thrust {floor['thrust_n']:.4f} N, power "
+                  f"{floor['power_w']:.4f} W per gait; an evaluation MAE floor of {floor['thrust_floor']:.4f} N / "
+                  f"{floor['power_floor']:.4f} W", flush=True)
         if fin_cache.exists() and not args.short:
-            results[fin] = json.loads(fin_cache.read_text())
+            results[fin] = {**json.loads(fin_cache.read_text()), "twin_noise": floor}
             print(f"  results cached in {fin_cache}", flush=True)
             continue
         a_points = sorted({max(args.seed_gaits, math.ceil(f * n_table)) for f in ADAPTIVE_POINTS} | {budget})
@@ -456,7 +478,7 @@ def main() -> None:
             print(f"  {fin}: no seed scored yet, left out", flush=True)
             continue
         results[fin] = {"n_table": n_table, "budget": budget, "rows": rows, "saved": saved, "acquisition_s": times_fin,
-                        "acquisition_cpu_s": cpu_fin}
+                        "acquisition_cpu_s": cpu_fin, "twin_noise": floor}
         if len(saved) == args.seeds and not args.short:
             fin_cache.write_text(json.dumps(results[fin]))
     if args.pool_only:
@@ -499,7 +521,7 @@ def summarise(results: dict[str, dict], times: list[float], cpu: list[float]) ->
             "random_reach_thrust": reach(rt + [(r["n_table"], full_t)], a_t[b]),
             "random_reach_power": reach(rp + [(r["n_table"], full_p)], a_p[b]),
             "random_at_budget_thrust": dict(rt)[b], "random_at_budget_power": dict(rp)[b],
-            "full_tank_s": full_s, "adaptive_tank_s": chosen_s}
+            "full_tank_s": full_s, "adaptive_tank_s": chosen_s, "twin_noise": r.get("twin_noise") or {}}
     return out
 
 
@@ -569,6 +591,12 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
                      f"{f['random_at_budget_power']:.4f} W | {f['random_reach_thrust']:.0f} / "
                      f"{f['random_reach_power']:.0f} gaits | {duration(f['full_tank_s'])} -> "
                      f"{duration(f['adaptive_tank_s'])} ({duration(f['full_tank_s'] - f['adaptive_tank_s'])}) |")
+    floors = [f"{fin} {f['twin_noise']['thrust_floor']:.4f} N / {f['twin_noise']['power_floor']:.4f} W"
+              for fin, f in s["fins"].items() if f["twin_noise"]]
+    if floors:
+        lines += ["", "The evaluation set's own noise: a perfect model would still score an MAE of about "
+                  + ", ".join(floors) + " (thrust / power) against these single measurements (bench_adaptive."
+                  "twin_noise: the run-to-run noise from the table's twins, an upper bound, times sqrt(2 / pi))."]
     cpu = (f"; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over {s['cpu_steps']} steps" if s["cpu_steps"]
            else " (the sequences were cached by an earlier run: its CPU times are in that run's table)")
     lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
