@@ -19,8 +19,8 @@ Usage: bench_ratios.py [--quick] [--only ROW,...] [--keep DIR] [--campaign DIR] 
 One torch thread. Prints every figure and the load average before and after each row; asserts nothing.
 Measured (docs/performance.md has the tables): full run at load 4-13, campaign 0.14, replay p99 0.09x the bare
 loop's in the real-time class (0.67x normal), no drift over 10 minutes; --quick at load 3-4 (101 s): campaign 0.18,
-replay 1.47x (real-time) / 3.27x (normal). Extraction after its second pass (--only extraction, load 9.3-9.4):
-1.46 (1 worker) / 1.21 (2 workers) for the 864 gaits, 1.47 / 1.21 for the 48 of --quick.
+replay 1.47x (real-time) / 3.27x (normal). Extraction after its second pass (--only extraction, load 7.3-8.9):
+1.59 (1 worker) / 1.44 (2 workers) for the 864 gaits, 1.53 / 1.25 for the 48 of --quick.
 """
 
 from __future__ import annotations
