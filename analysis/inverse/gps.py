@@ -16,7 +16,7 @@ import numpy as np
 
 from analysis.inverse.forward import ForwardModel
 from analysis.inverse.losses import StepSizes
-from analysis.inverse.risk import assess, for_search, pessimistic
+from analysis.inverse.risk import Guarded, assess, for_search, for_search_described, pessimistic
 from analysis.inverse.space import BACKWARD, EDGE_MARGIN_DEG, FORWARD, LOWER, UPPER, coarse_table, make_gaits
 from domain.attainable import PITCH_LIMIT, STROKE_LIMIT
 
@@ -46,6 +46,9 @@ class Table:
     penalty: np.ndarray
     penalty32: np.ndarray
     blocks: tuple[tuple[int, int], ...]
+    #: (M, 4) [mean thrust, mean power, sigma_T, sigma_P] of each gait for a Guarded model (None otherwise): a
+    #: pick that no poll improves is reported from it without a model call
+    desc: np.ndarray | None = None
 
     @classmethod
     def build(cls, model: ForwardModel, axes: tuple[int, int, int, int], steps: StepSizes,
@@ -56,8 +59,9 @@ class Table:
         dirs = [d for d in (FORWARD, BACKWARD) if d in set(directions)] or [FORWARD, BACKWARD]
         gaits = np.concatenate([make_gaits(kin, d) for d in dirs])
         blocks = tuple((i * len(kin), (i + 1) * len(kin)) for i in range(len(dirs)))
-        parts = [assess(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
+        parts = [_assess_described(model, gaits[i:i + TABLE_CHUNK]) for i in range(0, len(gaits), TABLE_CHUNK)]
         thrust, power, penalty, excluded = (np.concatenate([part[j] for part in parts]) for j in range(4))
+        desc = np.concatenate([part[4] for part in parts]) if parts and parts[0][4] is not None else None
         bad = ~(np.isfinite(thrust) & np.isfinite(power) & np.isfinite(penalty))
         if bad.any():
             g = gaits[np.argmax(bad)]
@@ -70,7 +74,7 @@ class Table:
         rows = np.vstack([z.T, np.einsum("ij,ij->i", z, z)[None], np.ones((1, len(z)))]).astype(np.float32, order="C")
         thrust = np.where(excluded, np.nan, thrust)
         return cls(gaits, thrust, power, rows, thrust.astype(np.float32), power.astype(np.float32), penalty,
-                   penalty.astype(np.float32), blocks)
+                   penalty.astype(np.float32), blocks, desc)
 
     def rank(self, z0: np.ndarray, target: np.ndarray, weights: np.ndarray, current_dir: np.ndarray,
              steps: StepSizes, objective: str, per_direction: int) -> np.ndarray:
@@ -131,6 +135,8 @@ class GpsOutcome:
     power: np.ndarray
     evaluations: int
     model_calls: int
+    #: (B, 4) [mean thrust, mean power, sigma_T, sigma_P] of each best point (NaN rows: not described in the search)
+    desc: np.ndarray | None = None
 
 
 @dataclass
@@ -147,6 +153,8 @@ class Starts:
     power: np.ndarray
     const: np.ndarray
     k: int
+    #: (P, 4) each point's [mean thrust, mean power, sigma_T, sigma_P] from its model call (NaN: not described)
+    desc: np.ndarray | None = None
 
     @classmethod
     def build(cls, table: Table | None, current: np.ndarray, target: np.ndarray, weights: np.ndarray,
@@ -182,16 +190,21 @@ class Starts:
         # the table picks' exact (float64) losses; the current gaits and twins are scored in the first batch
         loss = np.full((bsz, k), np.inf)
         loss[:, 2:] = point_loss(objective, const[:, 2:], kin[:, 2:], thrust[:, 2:], power[:, 2:])
+        desc = np.full((bsz, k, 4), np.nan)
+        if k > 2 and table.desc is not None:  # type: ignore[union-attr]
+            desc[:, 2:] = table.desc[picks]  # type: ignore[union-attr]
         flat = (a.reshape(bsz * k, *a.shape[2:]) for a in (kin, direction, loss, thrust, power, const))
-        return cls(*flat, k=k)
+        return cls(*flat, k=k, desc=desc.reshape(bsz * k, 4))
 
     def unscored(self) -> np.ndarray:
         """Rows of the current gaits and twins: not scored by `build` (a search scores them in a model call)."""
         return np.flatnonzero(np.arange(len(self.loss)) % self.k < 2)
 
     def set_predictions(self, rows: np.ndarray, objective: str, thrust: np.ndarray, power: np.ndarray,
-                        penalty: np.ndarray | None = None) -> None:
-        """The predictions of the points `rows` (with their risk penalty) and their Eq. loss1."""
+                        penalty: np.ndarray | None = None, desc: np.ndarray | None = None) -> None:
+        """The predictions of the points `rows` (with their risk penalty and description) and their Eq. loss1."""
+        if desc is not None and self.desc is not None:
+            self.desc[rows] = desc
         if penalty is not None:
             thrust = pessimistic(thrust, penalty, self.const[rows, 8])
         self.thrust[rows], self.power[rows] = thrust, power
@@ -208,7 +221,7 @@ class Starts:
         bsz = len(self.loss) // self.k
         flat = np.arange(bsz) * self.k + np.argmin(self.loss.reshape(bsz, self.k), axis=1)
         return GpsOutcome(self.kin[flat], self.direction[flat], self.loss[flat], self.thrust[flat],
-                          self.power[flat], evaluations, calls)
+                          self.power[flat], evaluations, calls, None if self.desc is None else self.desc[flat])
 
 
 def dropped_starts(loss: np.ndarray, prune: float, keep: int, tol: float = 1e-12) -> np.ndarray:
@@ -282,11 +295,12 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         if n_u:
             gaits[:n_u, :4] = kin[unscored]
             gaits[:n_u, 4] = direction[unscored]
-        t_all, p_all, pen_all, n_eval = _predict_unique(model, gaits)
+        t_all, p_all, pen_all, d_all, n_eval = _predict_unique(model, gaits)
         calls += 1
         evaluations += n_eval
         if n_u:
-            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u], pen_all[:n_u])
+            pts.set_predictions(unscored, objective, t_all[:n_u], p_all[:n_u], pen_all[:n_u],
+                                None if d_all is None else d_all[:n_u])
             unscored = unscored[:0]
         t_c = pessimistic(t_all[n_u:].reshape(n_a, nd), pen_all[n_u:].reshape(n_a, nd), const[active, 8:9])
         p_c = p_all[n_u:].reshape(n_a, nd)
@@ -301,6 +315,8 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
         loss[win] = bl[better]
         thrust[win] = t_c[better, wb]
         power[win] = p_c[better, wb]
+        if d_all is not None and pts.desc is not None:
+            pts.desc[win] = d_all[n_u:].reshape(n_a, nd, 4)[better, wb]
         ma = mesh[active]
         mesh[active] = np.where(better, np.minimum(2.0 * ma * level_of[best], mesh_max), ma * (0.5 ** levels))
         active = active[mesh[active] >= mesh_min]
@@ -308,9 +324,17 @@ def gps(model: ForwardModel, table: Table, current: np.ndarray, target: np.ndarr
     return pts.best(evaluations, calls)
 
 
-def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Thrust, power and thrust penalty (analysis.inverse.risk.for_search) of every gait (N, 5), each distinct gait
-    predicted once when the batch is large.
+def _assess_described(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray, ...]:
+    """analysis.inverse.risk.assess and, for a Guarded model, the gaits' description (None otherwise)."""
+    if isinstance(model, Guarded):
+        return model.assess_described(gaits, describe=True)
+    return (*assess(model, gaits), None)
+
+
+def _predict_unique(model: ForwardModel,
+                    gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, int]:
+    """Thrust, power, thrust penalty (analysis.inverse.risk.for_search) and description (for_search_described) of
+    every gait (N, 5), each distinct gait predicted once when the batch is large.
 
     In the sweep's lockstep batches many weights poll from the same table start, so about half the candidates
     repeat (measured: 49 % unique over 100 requests x 33 weights); single decisions (< DEDUPE_MIN gaits) skip it,
@@ -318,12 +342,12 @@ def _predict_unique(model: ForwardModel, gaits: np.ndarray) -> tuple[np.ndarray,
     the LSTM, ~27 us per gait, halves its sweep time).
     """
     if len(gaits) < DEDUPE_MIN or not getattr(model, "dedupe_batches", False):
-        t, p, pen = for_search(model, gaits)
-        return t, p, pen, len(gaits)
+        t, p, pen, desc = for_search_described(model, gaits)
+        return t, p, pen, desc, len(gaits)
     key = np.ascontiguousarray(gaits).view(np.dtype((np.void, gaits.dtype.itemsize * gaits.shape[1]))).ravel()
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    t, p, pen = for_search(model, gaits[first])
-    return t[inverse], p[inverse], pen[inverse], len(first)
+    t, p, pen, desc = for_search_described(model, gaits[first])
+    return t[inverse], p[inverse], pen[inverse], None if desc is None else desc[inverse], len(first)
 
 
 def _loss(objective: str, w_t, w_k, w_p, target, thrust, power, l_k):  # type: ignore[no-untyped-def]

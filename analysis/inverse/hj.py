@@ -38,6 +38,7 @@ def hooke_jeeves_stencil(model: ForwardModel, table: Table | None, current: np.n
     mesh halves when an exploration around the base fails, a failed pattern point retreats to its base, and the
     last iteration makes no pattern move."""
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
+    pts.desc = None  # its moves do not carry the descriptions along: the pick is described by one more call
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     bsz, k, n_pts = len(target), pts.k, len(pts.loss)
     calls, evaluations = 1, pts.score(model, objective, pts.unscored())  # the current gaits and twins

@@ -21,6 +21,7 @@ def monte_carlo(model: ForwardModel, table: Table | None, current: np.ndarray, t
     clouds of `n_local` Gaussian samples around each start's best, the radius (step-size units) shrinking by
     `shrink` each round. One model call per phase; draws come from `rng` in a fixed order (seeded by the caller)."""
     pts = Starts.build(table, current, target, weights, steps, objective, table_starts)
+    pts.desc = None  # its moves do not carry the descriptions along: the pick is described by one more call
     kin, direction, loss, thrust, power, const = pts.kin, pts.direction, pts.loss, pts.thrust, pts.power, pts.const
     n_pts = len(loss)
     unscored = pts.unscored()  # the current gaits and twins: scored in the first batch

@@ -120,6 +120,20 @@ class Guarded:
 
     def assess(self, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(thrust mean, power for the loss = P + kappa sigma_P, thrust penalty kappa sigma_T, excluded) per gait."""
+        return self.assess_described(gaits)[:4]  # type: ignore[return-value]
+
+    def assess_described(self, gaits: np.ndarray, describe: bool = False) -> tuple[np.ndarray, ...]:
+        """`assess`, and with `describe` also (N, 4) [mean thrust, mean power, sigma_T, sigma_P] from the same model
+        call, so the search can report its pick without another call (an ensemble's spread costs one std over its
+        members' outputs, which the call computes anyway)."""
+        if describe:
+            t, p, st, sp = predict_sigma(self.model, gaits)
+            k = self.risk.kappa
+            desc = np.column_stack([t, p, st, sp])
+            if not self.uses_sigma:
+                zero = np.zeros_like(t)
+                return t, p, zero, self.excluded(gaits, p, zero, zero), desc
+            return t, p + k * sp, k * st, self.excluded(gaits, p, st, sp), desc
         if not self.uses_sigma:
             t, p = self.model.predict(gaits)
             t, p = np.asarray(t, float), np.asarray(p, float)
@@ -144,6 +158,17 @@ def for_search(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     """(thrust, power, thrust penalty) of gaits as the search compares them: excluded gaits get a NaN thrust."""
     t, p, pen, out = assess(model, gaits)
     return (np.where(out, np.nan, t) if out.any() else t), p, pen
+
+
+def for_search_described(model: Any, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                  np.ndarray | None]:
+    """`for_search` and, for a Guarded model, each gait's (N, 4) [mean thrust, mean power, sigma_T, sigma_P] from
+    the same call (None for a plain model: its predictions are its description)."""
+    if not isinstance(model, Guarded):
+        t, p, pen = for_search(model, gaits)
+        return t, p, pen, None
+    t, p, pen, out, desc = model.assess_described(gaits, describe=True)
+    return (np.where(out, np.nan, t) if out.any() else t), p, pen, desc
 
 
 def pessimistic(thrust: np.ndarray, penalty: np.ndarray, target: np.ndarray | float) -> np.ndarray:

@@ -83,6 +83,9 @@ class BatchResult:
     thrust_sigma_n: np.ndarray | None = None  #: the model's calibrated sigma (mean +- 1.645 sigma: 90 %), 0 if none
     power_sigma_w: np.ndarray | None = None
     inside: np.ndarray | None = None  #: whether each chosen gait is inside the model's validity domain
+    #: (B, 4) [mean thrust, mean power, sigma_T, sigma_P] of each chosen gait from the search's own model calls
+    #: (GPS with a Guarded model; NaN rows or None: `_described` makes one more call)
+    described: np.ndarray | None = None
 
     def item(self, i: int, algorithm: str) -> SearchResult:
         """Decision i as a SearchResult (evaluations shared out evenly over the batch)."""
@@ -206,24 +209,32 @@ class Selector:
         inside = (np.ones(len(gait), bool) if v is None or (self.risk.domain and isinstance(self.model, Guarded))
                   else np.asarray(v.inside(gait), bool))
         const = constant_sigma(self.base_model)
+        known = out.described is not None and bool(np.all(np.isfinite(out.described)))
         if isinstance(self.model, Guarded) and not self.model.uses_sigma:
             # the search compared the model's own means (no risk term): its results need only the sigmas, which a
             # single model has without a model call
             if const is not None:
                 st, sp = np.full(len(gait), const[0]), np.full(len(gait), const[1])
                 calls = out.model_calls
+            elif known:  # the search's own calls described its picks
+                st, sp = out.described[:, 2].copy(), out.described[:, 3].copy()  # type: ignore[index]
+                calls = out.model_calls
             else:
                 st, sp = predict_sigma(self.base_model, gait)[2:]
                 calls = out.model_calls + 1
             return dataclasses.replace(out, thrust_sigma_n=st, power_sigma_w=sp, inside=inside, model_calls=calls)
-        t, p, st, sp = predict_sigma(self.base_model, gait)
+        if known:
+            t, p, st, sp = (out.described[:, j].copy() for j in range(4))  # type: ignore[index]
+            calls = out.model_calls
+        else:
+            t, p, st, sp = predict_sigma(self.base_model, gait)
+            calls = out.model_calls + 1
         l_t = thrust_loss(problems.target, t)
         l_k = out.loss_kinematic
         w = np.atleast_2d(problems.weights)
         l_eta = efficiency_loss(problems.target, t, p, tip_speed(gait[:, 1], gait[:, 0]))
         loss = total_loss(self.objective, w[:, 0], w[:, 1], w[:, 2], problems.target, t, p, l_k)
-        return BatchResult(gait, t, p, l_t, l_k, p.copy(), loss, l_eta, out.evaluations, out.model_calls + 1, st, sp,
-                           inside)
+        return BatchResult(gait, t, p, l_t, l_k, p.copy(), loss, l_eta, out.evaluations, calls, st, sp, inside)
 
     def _gps(self, problems: Problems) -> BatchResult:
         """GPS through the latency-oriented implementation (analysis.inverse.gps)."""
@@ -258,7 +269,7 @@ class Selector:
         l_eta = efficiency_loss(problems.target, out.thrust, out.power, tip_speed(gait[:, 1], gait[:, 0]))
         return BatchResult(gait, out.thrust, out.power, thrust_loss(problems.target, out.thrust),
                            kinematic_loss(problems.current, gait, problems.steps), out.power.copy(), out.loss, l_eta,
-                           out.evaluations, out.model_calls)
+                           out.evaluations, out.model_calls, described=out.desc)
 
     def _starts(self, ev: Evaluator, problems: Problems) -> Incumbents:
         """K starting points per decision: the current gait, its twin in the other direction, best table points."""

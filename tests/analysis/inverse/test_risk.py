@@ -132,3 +132,40 @@ def test_the_brute_force_reference_searches_the_same_feasible_set() -> None:
     assert gait[4] == 0 and gait[1] <= 45.0 and np.isfinite(loss)
     free, _ = BruteForce(SpreadModel(None)).optimum(np.array([1.5, 30, 25, 0, 1]), 3.0, Weights(1, 0, 0))
     assert free[1] > 45.0  # unrestricted, the optimum lies outside that domain
+
+
+@pytest.mark.parametrize("kappa", [0.0, 2.0])
+def test_gps_describes_its_pick_from_its_own_calls(kappa: float) -> None:
+    """A model whose sigma follows the gait (an ensemble) is described from the search's own model calls: the
+    reported means and sigmas are the model's for the chosen gait, and no describing call is made (Hooke-Jeeves,
+    whose moves do not carry descriptions, still makes it)."""
+    model = SpreadModel()
+    calls = {"n": 0, "last": 0}
+    real, real_mean = model.predict_sigma, model.predict
+
+    def counted(gaits):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        calls["last"] = len(np.atleast_2d(gaits))
+        return real(gaits)
+
+    def counted_mean(gaits):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        calls["last"] = len(np.atleast_2d(gaits))
+        return real_mean(gaits)
+
+    model.predict_sigma, model.predict = counted, counted_mean  # type: ignore[method-assign]
+    gps, hj = Selector(model, "gps", risk=Risk(kappa=kappa)), Selector(model, "hooke-jeeves", risk=Risk(kappa=kappa))
+    for current, target, weights in random_cases(21, 30):
+        for sel, extra in ((gps, 0), (hj, 1)):
+            calls["n"] = 0
+            res = sel.select(current, target, Weights(*weights))
+            assert calls["n"] == res.model_calls  # every call counted, the describing one included
+            if extra:
+                assert calls["last"] == 1  # Hooke-Jeeves: the describing call, the chosen gait alone
+            else:
+                assert calls["last"] > 1  # GPS: the last call was a poll
+            t, p, st, sp = real(res.gait[None])
+            assert (res.thrust_n, res.power_w) == pytest.approx((t[0], p[0]), rel=1e-9, abs=1e-12)
+            assert (res.thrust_sigma_n, res.power_sigma_w) == pytest.approx((st[0], sp[0]), rel=1e-9, abs=1e-12)
+            assert res.loss_thrust == pytest.approx(abs(target - t[0]))
+        assert res.model_calls >= 1 + extra
