@@ -35,7 +35,8 @@ def data(dataset_dir: Path) -> MaterialData:
 @pytest.fixture(scope="session")
 def trained(data: MaterialData, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """Every family trained with a short budget and saved under one MODELS directory (intervals calibrated on a
-    random split: one fit per family; the default leave-one-plane-out folds cost four more, tested on their own)."""
+    random split, so the holdout stays whole for the tests that use it; the default holdout scheme and the
+    leave-one-plane-out folds are tested on their own)."""
     models_dir = tmp_path_factory.mktemp("models")
     out: dict[str, Any] = {"dir": models_dir, "models": {}, "reports": {}, "cards": {}}
     for family in FAMILIES:
