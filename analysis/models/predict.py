@@ -148,7 +148,7 @@ class ForwardModel:
     def _uncalibrated(self) -> str:
         where = self.card.get("_path", f"{self.material}/{self.name}")
         why = ("card format 1 has no calibration" if self.card.get("format_version", 1) < 2
-               else "trained without a calibration split (--calibration-fraction 0)")
+               else "trained without a calibration split (--calibration none)")
         return f"{where}: no prediction intervals ({why}); retrain with `finbench train` to get them"
 
     @property
