@@ -201,7 +201,7 @@ def parity(table: pd.DataFrame, materials: list[str], coverage: pd.DataFrame | N
     fig, axes = plt.subplots(2, len(materials), figsize=(width, height), squeeze=False,
                              gridspec_kw={"left": 0.7 / width, "right": 1 - 0.2 / width, "top": 1 - 0.9 / height,
                                           "bottom": 0.75 / height, "hspace": 0.35, "wspace": 0.3})
-    colours = {"test": "tab:blue", "holdout": "tab:orange"}
+    colours = {"test": "tab:blue", "holdout": "tab:orange", "calibration": "tab:gray"}
     quantities = (("thrust", "n", "thrust F (N)"), ("power", "w", "power P (W)"))
     for j, m in enumerate(materials):
         t = table[table.material == m]

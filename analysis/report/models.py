@@ -73,7 +73,8 @@ def attach_models(inp: ReportInputs, models: Path, family: str, grid_path: Path 
 
 
 def parity_table(models: Path, family: str, materials: list[str], dataset: Path) -> tuple[pd.DataFrame, list[str]]:
-    """Per material, every gait of the model's test split and the paper's holdout: measured and predicted thrust
+    """Per material, every gait of the model's test split and the paper's holdout (split 'test', 'holdout', or
+    'calibration' for the holdout gaits that calibrated the intervals): measured and predicted thrust
     and power, the 90 % interval (NaN without a calibration) and whether the gait lies in the validity domain.
     Also one line per model about its domain (or why it has none)."""
     import warnings
@@ -98,9 +99,14 @@ def parity_table(models: Path, family: str, materials: list[str], dataset: Path)
         if model.calibrated:
             lo, hi = (a.astype(np.float64) for a in model.interval(x))
         g = data.gaits[keep]
+        # the holdout gaits that calibrated the intervals (--calibration holdout) are labelled apart: their
+        # coverage is the calibration's own, not a test of it (finbench evaluate leaves them out likewise)
+        cal_ids = set((model.card.get("calibration") or {}).get("gait_ids") or ())
+        label = np.where(held[keep], "holdout", "test").astype(object)
+        label[np.isin(g.gait_id.to_numpy(), list(cal_ids))] = "calibration"
         frames.append(pd.DataFrame({
             "material": m, "model": model.name, "gait_id": g.gait_id.to_numpy(),
-            "split": np.where(held[keep], "holdout", "test"), "direction": g.direction.to_numpy(),
+            "split": label.astype(str), "direction": g.direction.to_numpy(),
             "thrust_n": g.thrust_n.to_numpy(float), "power_w": g.power_w.to_numpy(float),
             "thrust_pred_n": pred[:, 0], "power_pred_w": pred[:, 1],
             "thrust_lo_n": lo[:, 0], "thrust_hi_n": hi[:, 0], "power_lo_w": lo[:, 1], "power_hi_w": hi[:, 1],

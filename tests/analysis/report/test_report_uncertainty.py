@@ -94,3 +94,27 @@ def test_report_with_models_has_the_parity_plot_and_coverage_table(quartic_model
     assert "### Prediction intervals (90 %, conformal)" in md and "thrust cover" in md
     assert "Blank regions are outside the model's validity domain" in md
     assert "pdms-1-10/quartic: trained forward: f 1.5..2" in md
+
+
+def test_parity_table_labels_the_calibration_gaits_apart(quartic_models: Path, three_fin_dataset: Path,
+                                                         tmp_path: Path) -> None:
+    """Holdout gaits that calibrated the intervals (a card's calibration.gait_ids, --calibration holdout) are not
+    drawn as holdout: their coverage is the calibration's own."""
+    import json
+    import shutil
+
+    models = tmp_path / "models"
+    shutil.copytree(quartic_models, models)
+    plain, _ = parity_table(models, "quartic", ["rigid"], three_fin_dataset)
+    held = plain[plain.split == "holdout"].gait_id.tolist()
+    assert len(held) >= 4
+    card_path = models / "rigid" / "quartic.json"
+    card = json.loads(card_path.read_text())
+    card["calibration"]["gait_ids"] = held[:3]
+    card_path.write_text(json.dumps(card))
+    table, _ = parity_table(models, "quartic", ["rigid"], three_fin_dataset)
+    assert sorted(table[table.split == "calibration"].gait_id) == sorted(held[:3])
+    assert (table.split == "holdout").sum() == len(held) - 3
+    assert (table.split == "test").sum() == (plain.split == "test").sum()
+    legend = [t.get_text() for t in figures.parity(table, ["rigid"]).axes[0].get_legend().get_texts()]
+    assert any(t.startswith("calibration (3 gaits)") for t in legend)
