@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from analysis.models import FAMILIES, predict
-from analysis.models.neural import LstmFastPath
+from analysis.models.neural import DenseFastPath, LstmFastPath
 from analysis.models.predict import ForwardModel, gaits_array
 
 
@@ -55,30 +55,16 @@ def test_backward_gaits_predict_backward_thrust(trained):
     assert fm.predict(fwd)[0, 0] > 0.3 and fm.predict(bwd)[0, 0] < -0.1
 
 
-@pytest.mark.parametrize("family", ["mlp", "dnn"])
-def test_dense_fast_path_matches_the_module(trained, family):
-    """The inverse search's fast path (lean torch calls on the same weights) gives the module's outputs to 1e-6."""
+@pytest.mark.parametrize(("family", "kind"), [("mlp", DenseFastPath), ("dnn", DenseFastPath), ("lstm", LstmFastPath)])
+def test_fast_path_matches_the_module(trained, family, kind):
+    """The inverse search's fast paths (lean torch calls on the same weights: the dense stacks' folded layers, the
+    LSTM's in-place sequence and mean before the head) give the module's outputs to 1e-6, both directions, single
+    gaits and chunked batches alike."""
     fm = ForwardModel.load(trained["cards"][family])
-    assert fm.fast is not None
-    slow = ForwardModel(fm.net, fm.card, fast=False)
-    rng = np.random.default_rng(7)
-    for n in (1, 7, 48, 1500):
-        x = np.column_stack([rng.uniform(0.75, 2, n), rng.uniform(0, 55, n), rng.uniform(0, 55, n),
-                             rng.uniform(-22.5, 45, n), rng.integers(0, 2, n)]).astype(np.float32)
-        fast_out, slow_out = fm.predict(x), slow.predict(x)
-        assert fast_out.dtype == np.float32 and fast_out.shape == (n, 2)
-        np.testing.assert_allclose(fast_out, slow_out, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(fm.predict(x[3]), slow.predict(x[3]), rtol=1e-6, atol=1e-6)
-
-
-def test_lstm_fast_path_matches_the_module(trained):
-    """The LSTM's fast path (sequence built in place, the cycle mean before the linear head) gives the module's
-    cycle means to 1e-6, both directions, single gaits and chunked batches alike."""
-    fm = ForwardModel.load(trained["cards"]["lstm"])
-    assert isinstance(fm.fast, LstmFastPath)
+    assert isinstance(fm.fast, kind)
     slow = ForwardModel(fm.net, fm.card, fast=False)
     assert slow.fast is None
-    rng = np.random.default_rng(8)
+    rng = np.random.default_rng(7)
     for n in (1, 7, 48, 1500):
         x = np.column_stack([rng.uniform(0.75, 2, n), rng.uniform(0, 55, n), rng.uniform(0, 55, n),
                              rng.uniform(-22.5, 45, n), rng.integers(0, 2, n)]).astype(np.float32)
