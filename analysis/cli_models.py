@@ -223,22 +223,43 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
 @click.option("--material", "-m", multiple=True, help="Only these materials (default: all with that family).")
 @click.option("--direction", default="forward", show_default=True, type=click.Choice(list(DIRECTIONS)))
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--force", is_flag=True, help="Replace an existing GRID.parquet.")
 def interpolate(models_dir: Path, out: Path, family: str, material: tuple[str, ...], direction: str,
-                threads: int) -> None:
+                threads: int, force: bool) -> None:
     """Predict the paper's dense grid (stroke, pitch 0-55 by 1; 0.75-2 Hz by 0.125; offset -22.5..45 by 5.625)."""
     from analysis.models.artifacts import ModelLoadError
+    from analysis.models.interpolate import UntrainedDirectionError, write_parquet
     from analysis.models.interpolate import interpolate as run_grid
-    from analysis.models.interpolate import write_parquet
     from analysis.models.training import torch_threads
 
+    _check_grid_out(out, force)
     t0 = time.perf_counter()
     try:
         with torch_threads(threads):
             table = run_grid(models_dir, family, material or None, DIRECTIONS[direction])
-    except ModelLoadError as exc:
+    except (ModelLoadError, UntrainedDirectionError) as exc:
         raise _fail(exc) from None
-    write_parquet(table, out)
+    try:
+        write_parquet(table, out)
+    except OSError as exc:
+        raise click.ClickException(f"{out}: cannot write the grid ({exc.strerror or exc}); choose a writable -o") \
+            from None
     per = table.groupby("material").size()
     click.echo(f"{len(table):,} gaits ({', '.join(f'{m}: {n:,}' for m, n in per.items())}; the described grid has "
                f"{GRID_POINTS:,} per material and direction, the paper counts {PAPER_GRID_COUNT:,}); "
                f"{int(table.attainable.sum()):,} attainable; {time.perf_counter() - t0:.1f} s -> {out}")
+
+
+def _check_grid_out(out: Path, force: bool) -> None:
+    """-o of interpolate: a .parquet file name (the grid is Parquet), not an existing file unless --force, under a
+    directory (or a path that can become one); checked before the grid is computed, so nothing is overwritten."""
+    if out.suffix != ".parquet":
+        raise click.ClickException(f"{out}: the grid is written as Parquet; name the output GRID.parquet (e.g. "
+                                   f"-o {out.with_suffix('.parquet')})")
+    if out.exists() and not force:
+        raise click.ClickException(f"{out}: already exists; choose another -o, or pass --force to replace it")
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise click.ClickException(f"{out}: {parent} is a file, not a directory; choose another -o")

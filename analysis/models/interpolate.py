@@ -14,6 +14,12 @@ from analysis.models.artifacts import ModelLoadError, find_cards, resolve_name
 from analysis.models.predict import ForwardModel, gaits_array
 from domain.tables import dense_grid
 
+DIRECTION_NAMES = {0: "forward", 1: "backward"}
+
+
+class UntrainedDirectionError(ValueError):
+    """The grid asked for a direction (backward gaits) its model was never trained on; the message says the fix."""
+
 
 def predict_grid(model: ForwardModel, directions: tuple[int, ...] = (0,)) -> pd.DataFrame:
     """The dense grid for `model`'s material: gait columns, attainable, thrust_n, power_w, figure_of_merit
@@ -39,7 +45,19 @@ def interpolate(models_dir: Path | str, family: str = "lstm", materials: tuple[s
     if not cards:
         raise ModelLoadError(f"{models_dir}: no {family} model{' for ' + ', '.join(materials) if materials else ''}; "
                              f"train one with `finbench train DATASET --family {family}`")
-    return pd.concat([predict_grid(ForwardModel.load(p), directions) for p in cards], ignore_index=True)
+    models = [ForwardModel.load(p) for p in cards]
+    for m in models:
+        trained = m.validity.directions
+        untrained = [d for d in directions if m.validity.known and d not in trained]
+        if untrained:
+            have = " and ".join(DIRECTION_NAMES.get(d, str(d)) for d in trained) or "no"
+            want = " and ".join(DIRECTION_NAMES.get(d, str(d)) for d in untrained)
+            use = f"use --direction {DIRECTION_NAMES.get(trained[0], 'forward')}, or " if len(trained) == 1 else ""
+            raise UntrainedDirectionError(
+                f"{m.card.get('_path', m.name)}: the {m.material} {m.name} model was trained on {have} gaits only and "
+                f"cannot predict {want} ones; {use}record backward twins (grid.directions = [\"forward\", "
+                f"\"backward\"], docs/campaign.md) and retrain")
+    return pd.concat([predict_grid(m, directions) for m in models], ignore_index=True)
 
 
 def write_parquet(table: pd.DataFrame, out: Path | str) -> Path:

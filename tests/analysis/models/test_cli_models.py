@@ -98,8 +98,8 @@ def test_interpolate_refuses_corrupted_weights_and_keeps_old_grid(cheap_models, 
     w.write_bytes(w.read_bytes()[:-20])
     out = tmp_path / "grid.parquet"
     out.write_bytes(b"old grid")
-    res = CliRunner().invoke(main, ["interpolate", str(bad), "-f", "quartic", "-o", str(out)])
+    res = CliRunner().invoke(main, ["interpolate", str(bad), "-f", "quartic", "-o", str(out), "--force"])
     assert res.exit_code != 0 and "quartic.pt: weights corrupted" in res.output
     assert out.read_bytes() == b"old grid"
-    res = CliRunner().invoke(main, ["interpolate", str(bad), "-f", "lstm", "-o", str(out)])
+    res = CliRunner().invoke(main, ["interpolate", str(bad), "-f", "lstm", "-o", str(out), "--force"])
     assert res.exit_code != 0 and "no lstm model" in res.output

@@ -1,0 +1,82 @@
+"""train / evaluate / interpolate refuse what a user can get wrong: one line naming the problem and the fix, a
+non-zero exit, nothing written or overwritten (a small forward-only dataset, cheap closed-form models)."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from bench.cli import main
+from domain.gait import GAIT_COLUMNS
+from tests.analysis.synthetic_dataset import write_synthetic_dataset
+
+MATERIAL = "pdms-1-10"
+GRID = {"frequency_hz": (1.0, 1.5, 2.0), "stroke_amplitude_deg": (15.0, 32.5, 55.0),
+        "pitch_amplitude_deg": (0.0, 15.0, 32.0, 55.0), "stroke_pitch_offset_deg": (-22.5, 0.0, 45.0),
+        "direction": (0,)}
+
+
+def small_dataset(out: Path, n: int, seed: int = 1) -> Path:
+    """The first `n` forward gaits of a 108-gait grid (20 of the first 60 in the paper's holdout)."""
+    rows = list(itertools.product(*(GRID[c] for c in GAIT_COLUMNS)))[:n]
+    g = pd.DataFrame(rows, columns=list(GAIT_COLUMNS)).astype({"direction": "int8"})
+    return write_synthetic_dataset(out, material=MATERIAL, seed=seed, directions=(0,), bins=8, gaits=g)
+
+
+def run(*args: str):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_line_refusal(res) -> str:
+    """The refusal's one line (asserts a non-zero exit, no traceback, exactly one error line)."""
+    assert res.exit_code not in (0, None) and res.exception is None or isinstance(res.exception, SystemExit), \
+        res.output
+    assert "Traceback" not in res.output
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
+    assert len(lines) == 1, res.output
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> dict[str, Path]:
+    """A 60-gait forward-only dataset and linear + quartic models trained on it by the CLI."""
+    root = tmp_path_factory.mktemp("small")
+    ds = small_dataset(root / "ds", 60)
+    res = run("train", ds, "-f", "linear,quartic", "-o", root / "models", "-q")
+    assert res.exit_code == 0, res.output
+    return {"root": root, "ds": ds, "models": root / "models"}
+
+
+# --- interpolate -o ---------------------------------------------------------------------------------------------
+
+
+def test_interpolate_refuses_an_existing_output_and_a_non_parquet_name(small, tmp_path):
+    keep = tmp_path / "campaign.toml"
+    keep.write_text("[campaign]\n")
+    line = one_line_refusal(run("interpolate", small["models"], "-f", "linear", "-o", keep))
+    assert "written as Parquet" in line and ".parquet" in line
+    assert keep.read_text() == "[campaign]\n"
+    line = one_line_refusal(run("interpolate", small["models"], "-f", "linear", "-o", tmp_path / "g.csv"))
+    assert "written as Parquet" in line and not (tmp_path / "g.csv").exists()
+    grid = tmp_path / "g.parquet"
+    grid.write_bytes(b"an older grid")
+    line = one_line_refusal(run("interpolate", small["models"], "-f", "linear", "-o", grid))
+    assert "already exists" in line and "--force" in line and "another -o" in line
+    assert grid.read_bytes() == b"an older grid"
+    res = run("interpolate", small["models"], "-f", "linear", "-o", grid, "--force")
+    assert res.exit_code == 0, res.output
+    assert len(pd.read_parquet(grid)) > 0
+
+
+def test_interpolate_refuses_a_direction_the_models_never_saw(small, tmp_path):
+    for direction in ("backward", "both"):
+        out = tmp_path / f"{direction}.parquet"
+        line = one_line_refusal(run("interpolate", small["models"], "-f", "linear", "-o", out,
+                                    "--direction", direction))
+        assert "trained on forward gaits only" in line and "backward" in line
+        assert "record backward twins" in line and "docs/campaign.md" in line
+        assert not out.exists()
