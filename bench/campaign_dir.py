@@ -532,6 +532,11 @@ def _run(runner: Runner, steps: list[cp.GaitStep] | pn.PlannedSteps, failure: Ba
         return _outcome("stopped", f"stopped by the operator: {summary}; `finbench resume {out_dir}` continues", 3)
     if final.complete:
         return _outcome("finished", f"campaign complete: {summary}", 0)
+    if isinstance(steps, pn.PlannedSteps) and steps.stopped is not None and all(
+            e.state in ("done", "failed", "skipped") for e in final.gaits.values()):
+        # the planner ended it: its failed gaits were replaced by others (they spend no budget), none is re-run
+        return _outcome("finished", f"campaign complete ({steps.stopped.rule}): {summary}; the failed gaits were "
+                                    "replaced by the planner's next choices", 0)
     return _outcome("finished", f"campaign ran to the end with gaits not done: {summary}; `finbench resume "
                                 f"{out_dir}` re-runs them", 1)
 

@@ -84,7 +84,8 @@ def status(directory: Path, show_all: bool, junit: Path | None) -> None:
     problems = campaign_problems(directory)  # done files against the journal's sha256
     for line in problems:
         click.echo(f"changed: {line}", err=True)
-    if h.get("strategy") and state.complete and not problems:
+    settled = all(e.state in ("done", "failed", "skipped") for e in state.gaits.values())
+    if h.get("strategy") and settled and not problems:  # failed gaits of a plan are replaced, not re-run
         from bench.planner import finished
 
         if not finished(state):  # every chosen gait done, but the planner has not ended the campaign

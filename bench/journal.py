@@ -138,6 +138,11 @@ def read(directory: str | Path) -> JournalState:
                                "or move the damaged line out")
         kind = record.get("type")
         if kind == "campaign":
+            version = record.get("format_version", FORMAT_VERSION)
+            if not isinstance(version, int) or isinstance(version, bool) or not 1 <= version <= FORMAT_VERSION:
+                raise JournalError(f"{path}:{number}: journal format_version {version!r}; this finbench reads "
+                                   f"versions 1-{FORMAT_VERSION}: update finbench, or restore the journal from a "
+                                   "backup if it was edited")
             state = JournalState(header=record)
         elif state is None:
             raise JournalError(f"{path}:{number}: journal does not start with its campaign header")
@@ -155,6 +160,10 @@ def read(directory: str | Path) -> JournalState:
         elif kind == "session":
             state.sessions.append(record)
         elif kind == "plan":
+            problem = _plan_problem(record)
+            if problem:
+                raise JournalError(f"{path}:{number}: planner line {problem}; restore the file from a backup or move "
+                                   "the damaged line out")
             state.plans.append(record)
     if state is None:
         kept = sorted(q.name for q in path.parent.glob("*.mcap"))
@@ -165,6 +174,30 @@ def read(directory: str | Path) -> JournalState:
         raise JournalError(f"{path}: empty journal; remove it and start the campaign again")
     state.torn_lines = torn
     return state
+
+
+#: the fields each planner record needs (bench.planner writes them), and their JSON types
+_PLAN_FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "decision": {"order": int, "gait_id": str, "index": int, "state": dict},
+    "measured": {"order": int, "gait_id": str, "index": int},
+    "stop": {"rule": str},
+}
+
+
+def _plan_problem(record: dict[str, Any]) -> str:
+    """What is wrong with a planner record ('' when nothing): an unknown event, or a field missing or of the wrong
+    type (a measured record holds `values` or `failed`)."""
+    event = record.get("event")
+    need = _PLAN_FIELDS.get(event) if isinstance(event, str) else None
+    if need is None:
+        return f"with an unknown event {event!r}"
+    for key, kind in need.items():
+        value = record.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            return f"({event}) without a valid {key!r}"
+    if event == "measured" and not isinstance(record.get("values"), dict) and "failed" not in record:
+        return "(measured) with neither 'values' nor 'failed'"
+    return ""
 
 
 def _drop_torn_tail(path: Path) -> None:

@@ -118,7 +118,7 @@ def campaign_suite(directory: str | Path, qa_flags: QaFlags | None = None) -> Te
         case.system_out = "\n".join(out)
         suite.add_testcase(case)
     if planned and not pn.finished(state):  # the budget's gaits the planner has not chosen yet have no id
-        left = max(0, int(h.get("budget_gaits", 0)) - len(pn.plan_records(state, "measured")))
+        left = pn.budget_left(state)
         if left:
             case = TestCase(f"remaining budget ({left} gaits)", classname, 0.0)
             case.result = [Skipped(f"not run: {left} gaits of the {h.get('strategy')} plan's budget not chosen yet "

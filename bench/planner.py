@@ -164,8 +164,7 @@ class PlannedSteps:
 
     def todo(self) -> int:
         """Gaits the budget has left (decisions not yet measured included)."""
-        budget = int(self.state.header.get("budget_gaits", 0))
-        return max(0, budget - len(plan_records(self.state, "measured")))
+        return budget_left(self.state)
 
     @property
     def live(self) -> Planner:
@@ -237,6 +236,13 @@ class PlannedSteps:
             self.idle(lambda: self._measured(order, step, entry))
 
 
+def budget_left(state: jn.JournalState) -> int:
+    """Gaits the budget has left: the budget less the gaits measured (a failed gait spends none of it; the planner
+    excludes it and chooses another)."""
+    ok = [m for m in plan_records(state, "measured") if "values" in m]
+    return max(0, int(state.header.get("budget_gaits", 0)) - len(ok))
+
+
 def _finite(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -254,7 +260,8 @@ def status_lines(state: jn.JournalState, directory: Path) -> list[str]:
     measured = plan_records(state, "measured")
     ok = [m for m in measured if "values" in m]
     lines = [f"{h.get('strategy')}: measured {len(ok)}/{budget} (budget) of {h.get('candidates')} candidate gaits"
-             + (f", {len(measured) - len(ok)} failed" if len(measured) > len(ok) else "")]
+             + (f", {len(measured) - len(ok)} failed (not counted: the planner chooses others)"
+                if len(measured) > len(ok) else "")]
     decisions = plan_records(state, "decision")
     latest = [r for r in state.plans if r.get("event") in ("decision", "stop")]
     est = latest[-1].get("estimate", {}) if latest else {}
@@ -266,7 +273,7 @@ def status_lines(state: jn.JournalState, directory: Path) -> list[str]:
     if stops:
         lines.append(f"stopped by {stops[-1]['rule']}: {stops[-1]['detail']}")
         return lines
-    left = max(0, budget - len(measured))
+    left = budget_left(state)
     try:
         c = load(directory / "campaign.toml")
         steps = candidates(plan(c))

@@ -148,8 +148,9 @@ class Surrogate:
     def stop(self, est: dict[str, float]) -> Stop | None:
         """The stopping rules that do not depend on the next gait."""
         c = self.c
-        if len(self.used) >= self.budget:
-            return Stop("budget_gaits", f"{len(self.used)} of the budget's {self.budget} gaits measured")
+        if len(self.measured) >= self.budget:  # failed gaits do not spend it: the planner chooses others instead
+            return Stop("budget_gaits", f"{len(self.measured)} of the budget's {self.budget} gaits measured"
+                        + (f" ({len(self.failed)} failed, not counted)" if self.failed else ""))
         if not len(self.available()):
             return Stop("candidates", "every candidate gait is measured")
         targets = {"loo_rmse_thrust_n": c.plan_target_thrust_n, "loo_rmse_power_w": c.plan_target_power_w}

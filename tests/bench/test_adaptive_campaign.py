@@ -173,6 +173,33 @@ def test_kill_9_then_resume_goes_on_with_the_same_gait_sequence(tmp_path: Path, 
         assert after == reference
 
 
+def test_a_campaign_halted_by_the_stop_guard_resumes_to_its_budget_with_failed_gaits_replaced(tmp_path: Path) -> None:
+    """A corrupting link fails three gaits in a row and the stop guard halts; on a good link `resume` finishes the
+    budget: failed gaits spend none of it (the planner excludes them and chooses others), the campaign ends complete
+    (exit 0), and a second resume changes nothing. Before, the failed gaits used up the budget and every resume
+    ended "re-runs them" with exit 1 without running anything."""
+    campaign = _campaign(tmp_path, budget=6)
+    r = finbench("run", str(campaign), "--out", "d", "--yes", "--device",
+                 "sim://pdms-1-10?seed=2&speed=max&ber=0.00001", cwd=tmp_path)
+    assert r.returncode == 2 and "halted by the stop guard" in r.stderr + r.stdout, r.stderr
+    out = tmp_path / "d"
+    failed = [e.gait_id for e in jn.read(out).gaits.values() if e.state == "failed"]
+    assert len(failed) == 3
+    r = finbench("resume", "d", "--yes", "--device", "sim://pdms-1-10?seed=2&speed=max", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "campaign complete (budget_gaits)" in r.stdout + r.stderr
+    state = jn.read(out)
+    ok = [m for m in plan_records(state, "measured") if "values" in m]
+    assert len(ok) == 6 and len({m["gait_id"] for m in ok}) == 6
+    assert not {m["gait_id"] for m in ok} & set(failed[:2])  # the two told as failed are never chosen again
+    assert plan_records(state, "stop")[-1]["rule"] == "budget_gaits"
+    _check_replay(out)  # with the failures in it, every decision is still the planner's function of the journal
+    s = finbench("status", "d", cwd=tmp_path)
+    assert s.returncode == 0 and "measured 6/6" in s.stdout and "campaign complete" in s.stdout, s.stdout
+    again = finbench("resume", "d", "--yes", "--device", "sim://pdms-1-10?seed=2&speed=max", cwd=tmp_path)
+    assert again.returncode == 0 and _sequence(out) == [d["gait_id"] for d in plan_records(state, "decision")]
+
+
 @pytest.mark.parametrize("cut", ["decision", "entry", "done"])
 def test_resume_from_each_crash_point_between_the_planner_records(tmp_path: Path, cut: str) -> None:
     """The journal cut where a kill -9 can leave it: after a decision (no gait entry yet), after its gait entry,

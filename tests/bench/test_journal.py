@@ -96,3 +96,31 @@ def test_records_survive_a_kill_9_of_the_writer(tmp_path: Path) -> None:
     assert r.returncode == -9
     state = jn.read(tmp_path)
     assert len(state.by_state()["done"]) == 500
+
+
+@pytest.mark.parametrize("version", [99, 0, "1", None, True])
+def test_a_journal_of_another_format_version_is_refused_naming_it(tmp_path: Path, version: object) -> None:
+    _new(tmp_path).close()
+    path = tmp_path / jn.JOURNAL_NAME
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["format_version"] = version
+    path.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    with pytest.raises(jn.JournalError, match=r"journal.jsonl:1: journal format_version .*this finbench reads"):
+        jn.read(tmp_path)
+
+
+@pytest.mark.parametrize("record, problem", [
+    ({"event": "decision", "order": 1, "gait_id": "g0000", "index": 0}, "without a valid 'state'"),
+    ({"event": "decision", "order": "1", "gait_id": "g0000", "index": 0, "state": {}}, "without a valid 'order'"),
+    ({"event": "measured", "order": 1, "gait_id": "g0000", "index": 0}, "neither 'values' nor 'failed'"),
+    ({"event": "stop"}, "without a valid 'rule'"),
+    ({"event": "guess"}, "unknown event"),
+])
+def test_a_damaged_planner_line_is_an_error_naming_the_line(tmp_path: Path, record: dict, problem: str) -> None:
+    j = _new(tmp_path)
+    j.append({"type": "plan", "event": "decision", "order": 1, "gait_id": "g0000", "index": 0, "state": {}})
+    j.append({"type": "plan", **record})
+    j.close()
+    with pytest.raises(jn.JournalError, match=rf"journal.jsonl:6: planner line .*{problem}"):
+        jn.read(tmp_path)
