@@ -49,9 +49,10 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
 @click.option("-o", "--out", "models_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="MODELS directory (MATERIAL/FAMILY.pt + .json are written there).")
 @click.option("--seed", default=0, show_default=True, help="Training seed (same seed, same weights).")
-@click.option("--max-epochs", type=int, default=None, help="Cap on epochs (default: per family).")
-@click.option("--patience", default=150, show_default=True, help="Early-stopping patience in epochs.")
-@click.option("--threads", default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--max-epochs", type=click.IntRange(min=1), default=None, help="Cap on epochs (default: per family).")
+@click.option("--patience", type=click.IntRange(min=0), default=150, show_default=True,
+              help="Early-stopping patience in epochs.")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
 @click.option("--device", default="auto", show_default=True, type=click.Choice(["auto", "cpu", "cuda"]),
               help="auto: a CUDA GPU when present, else CPU.")
 @click.option("--holdout/--no-holdout", default=True, show_default=True,
@@ -80,7 +81,13 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
     from analysis.models.artifacts import model_paths, save_model
     from analysis.models.data import dataset_materials, load_material
     from analysis.models.ensemble import ensemble_name
-    from analysis.models.training import TrainSettings, resolve_calibration, train_ensemble
+    from analysis.models.training import (
+        TrainingDataError,
+        TrainSettings,
+        check_trainable,
+        resolve_calibration,
+        train_ensemble,
+    )
     from analysis.models.training import train as train_one
     from analysis.models.validity import SHORT
 
@@ -109,9 +116,15 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
                                    f"pass --force to replace, or choose another -o")
     settings = TrainSettings(seed=seed, max_epochs=max_epochs, patience=patience, threads=threads, device=device,
                              holdout=holdout, cal_fraction=calibration_fraction, cal_scheme=calibration_split)
+    resolved = {m: resolve_calibration(datas[m], settings.resolved(families[0])) for m in materials}
+    try:  # every material checked before any model is trained: a refusal leaves nothing behind
+        for m in materials:
+            check_trainable(datas[m], resolved[m][1])
+    except TrainingDataError as exc:
+        raise _fail(exc) from None
     for m in materials:
         data = datas[m]
-        used, split, fallback = resolve_calibration(data, settings.resolved(families[0]))
+        used, split, fallback = resolved[m]
         counts = split.counts()
         if fallback:
             click.echo(f"{m}: {fallback}")
@@ -177,7 +190,7 @@ def _check_models_out(models_dir: Path) -> None:
 @click.option("--family", "-f", multiple=True, callback=_family,
               help=f"Only these families or model names (default: all found): {', '.join(family_names())}, "
                    f"FAMILY-ensN.")
-@click.option("--threads", default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
 def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...], threads: int) -> None:
     """The paper's model table for every model in MODELS on DATASET: test split and holdout, against the noise,
     with the calibrated 90 % intervals' coverage, width and spread-vs-error rank correlation."""

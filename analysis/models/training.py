@@ -59,6 +59,10 @@ class TrainSettings:
         if s.cal_scheme not in CAL_FRACTIONS:
             raise ValueError(f"unknown calibration scheme {s.cal_scheme!r}; known: {', '.join(CAL_FRACTIONS)}")
         s.cal_fraction = CAL_FRACTIONS[s.cal_scheme] if s.cal_fraction is None else float(s.cal_fraction)
+        for name, value, least in (("max_epochs", s.max_epochs, 0 if row.closed_form else 1),
+                                   ("patience", s.patience, 0), ("threads", s.threads, 1)):
+            if value < least:
+                raise ValueError(f"{name} {value}: must be at least {least}")
         return s
 
     def as_dict(self) -> dict[str, Any]:
@@ -168,6 +172,25 @@ def _fit_network(model: ForwardNet, row: Family, data: MaterialData, split: Spli
 #: falls back to 'planes'. 20 scores make the 90 % quantile the 19th of 20 (finite; 9 is the least), and a campaign
 #: with fewer holdout gaits has no holdout worth the name
 HOLDOUT_CAL_MIN = 20
+
+
+class TrainingDataError(ValueError):
+    """A material whose gaits cannot give a model worth saving (too few for the split); the message says the fix."""
+
+
+def check_trainable(data: MaterialData, split: Split) -> None:
+    """TrainingDataError unless `split` holds at least one training, one validation and one test gait (early
+    stopping needs the validation gaits, the reported error the test gaits: without them the card's metrics are NaN).
+    With the default fractions (15 % test, 15 % validation) that takes 4 gaits outside the paper's holdout."""
+    c = split.counts()
+    if min(c["train"], c["val"], c["test"]) >= 1:
+        return
+    pool = len(data.gaits) - c["holdout"]
+    also = f", or pass --no-holdout to train on the {c['holdout']} holdout gait(s) too" if c["holdout"] else ""
+    raise TrainingDataError(
+        f"{data.material}: {len(data.gaits)} usable gaits, {pool} outside the paper's holdout, give {c['train']} "
+        f"training, {c['val']} validation and {c['test']} test gaits; training needs at least one of each (at least 4 "
+        f"gaits outside the holdout with the default split); record more gaits{also}")
 
 
 def _split(data: MaterialData, s: TrainSettings) -> Split:
@@ -311,6 +334,7 @@ def train(data: MaterialData, family: str, settings: TrainSettings | None = None
     """
     row = get_family(family)
     s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
+    check_trainable(data, split)
     with torch_threads(s.threads):
         model, infos, dev = _fit(data, row, s, split, 0, progress)
         calibration = _with_fallback(_calibrate(model, data, row, s, split, 0, progress), fallback)
@@ -330,6 +354,7 @@ def train_ensemble(data: MaterialData, family: str, members: int = 5, settings: 
         raise ValueError(f"{family} is fitted in closed form: its members would be identical; ensembles take a "
                          f"trained (neural) family")
     s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
+    check_trainable(data, split)
     with torch_threads(s.threads):
         ens, fits, dev = _fit(data, row, s, split, members, progress)
         calibration = _with_fallback(_calibrate(ens, data, row, s, split, members, progress), fallback)

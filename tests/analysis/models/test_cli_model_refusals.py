@@ -80,3 +80,32 @@ def test_interpolate_refuses_a_direction_the_models_never_saw(small, tmp_path):
         assert "trained on forward gaits only" in line and "backward" in line
         assert "record backward twins" in line and "docs/campaign.md" in line
         assert not out.exists()
+
+
+# --- train / evaluate options and too few gaits -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args", [["--threads", "0"], ["--max-epochs", "0"], ["--max-epochs", "-5"],
+                                  ["--patience", "-1"]])
+def test_train_refuses_out_of_range_numbers(small, tmp_path, args):
+    out = tmp_path / "m"
+    res = run("train", small["ds"], "-f", "dnn", "-o", out, *args)
+    assert res.exit_code == 2 and "Traceback" not in res.output and "is not in the range" in res.output
+    assert not out.exists()
+
+
+def test_evaluate_refuses_zero_threads(small, tmp_path):
+    res = run("evaluate", small["models"], small["ds"], "-o", tmp_path / "e", "--threads", "0")
+    assert res.exit_code == 2 and "is not in the range x>=1" in res.output and "set_num_threads" not in res.output
+    assert not (tmp_path / "e").exists()
+
+
+def test_train_refuses_too_few_gaits_for_a_split(tmp_path):
+    ds = small_dataset(tmp_path / "ds2", 2)
+    out = tmp_path / "m"
+    line = one_line_refusal(run("train", ds, "-f", "linear", "-o", out))
+    assert "2 usable gaits" in line and "needs at least one of each" in line and "at least 4 gaits" in line
+    assert "record more gaits" in line and "--no-holdout" in line
+    line = one_line_refusal(run("train", ds, "-f", "linear", "-o", out, "--no-holdout"))
+    assert "0 validation and 0 test gaits" in line and "--no-holdout" not in line
+    assert not out.exists()
