@@ -95,5 +95,10 @@ def load_inputs(dataset: Path | str, frequency_hz: float = 2.0, offset_deg: floa
         raise DatasetError(f"{dataset}/gaits.parquet: no gaits; re-run `finbench extract` on a finished campaign")
     r_tip, source = r_tip_from(meta, gaits, r_tip_m)
     gaits = add_fom_columns(gaits, r_tip)
+    usable = (gaits.direction == 0) & (gaits.power_w > 0) & gaits["figure_of_merit_tip"].notna()
+    if not usable.any():  # every conclusion ranks forward gaits by their figure of merit
+        raise DatasetError(f"{dataset}: none of its {len(gaits)} gait(s) is a forward gait with a figure of merit "
+                           "(measured power > 0; empty or damaged recordings give none, backward gaits have none): "
+                           "nothing to report; extract a campaign with forward gaits recorded whole")
     return ReportInputs(dataset=dataset, checksum=dataset_checksum(dataset), meta=meta, gaits=gaits,
                         r_tip_m=r_tip, r_tip_source=source, frequency_hz=frequency_hz, offset_deg=offset_deg)

@@ -119,3 +119,15 @@ def test_no_suptitle_overlaps_a_panel_title(one_fin: Path, n_materials: int) -> 
         _clear_of_titles(figures.contour_grid(src, mats, 1.5, 0.0))
         _clear_of_titles(figures.fom_across_frequencies(src, mats, [1.5, 2.0], 0.0))
         _clear_of_titles(figures.fom_across_offsets(src, mats, [-22.5, 0.0, 45.0], 1.5))
+
+
+def test_a_dataset_without_a_usable_forward_gait_is_refused_in_one_line(tmp_path: Path) -> None:
+    """A dataset with no forward gait that has a figure of merit (here backward gaits only; an empty recording
+    extracted with --recover gives the same) is one DatasetError naming the dataset and the fix, not an IndexError in
+    the conclusions."""
+    from analysis.dataset import DatasetError
+
+    ds = write_synthetic_dataset(tmp_path / "ds", material="pdms-1-10", seed=2, directions=(1,), bins=8,
+                                 gaits=small_gaits().assign(direction=1))
+    with pytest.raises(DatasetError, match=r"none of its \d+ gait\(s\) is a forward gait with a figure of merit"):
+        load_inputs(ds)
