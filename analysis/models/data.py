@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -10,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.dataset import DatasetError, verify_table
+from analysis.dataset import DatasetError, read_meta, verify_table
 from analysis.dataset import dataset_checksum as checksum
 from analysis.models.base import TARGETS
 from domain.gait import GAIT_COLUMNS
@@ -199,6 +198,9 @@ class MaterialData:
 
 def _read_gaits(root: Path) -> pd.DataFrame:
     path = root / "gaits.parquet"
+    if not path.exists() and (root / "journal.jsonl").exists():
+        raise DatasetError(f"{root}: a campaign directory, not a dataset; make one with `finbench extract {root} -o "
+                           "DATASET` and point at DATASET")
     if not path.exists():
         raise DatasetError(f"{path}: not found; point at a directory written by `finbench extract`")
     verify_table(root, "gaits")  # its sha256 in meta.json (issue 20)
@@ -234,6 +236,4 @@ def load_material(root: Path | str, material: str | None = None) -> MaterialData
     if g.gait_id.duplicated().any():
         raise DatasetError(f"{path}: gait_id repeats within material {material!r}; extract one campaign per dataset")
     g["direction"] = g["direction"].astype(np.int64)
-    meta_path = root / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    return MaterialData(root, material, g, dataset_checksum(root), meta)
+    return MaterialData(root, material, g, dataset_checksum(root), read_meta(root))

@@ -14,7 +14,7 @@ import pandas as pd
 
 from analysis.dataset import DatasetError
 from analysis.models.artifacts import find_cards, load_model, model_name
-from analysis.models.data import MaterialData, load_material
+from analysis.models.data import MaterialData, dataset_materials, load_material
 from analysis.models.predict import ForwardModel
 from analysis.models.training import torch_threads
 
@@ -126,6 +126,7 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
     cards = find_cards(models_dir)
     if not cards:
         raise DatasetError(f"{models_dir}: no model cards (MATERIAL/FAMILY.json); train with `finbench train`")
+    present = set(dataset_materials(dataset_dir))  # a missing, damaged or foreign dataset says so itself
     rows: list[dict] = []
     cache: dict[str, MaterialData] = {}
     for path in cards:
@@ -133,11 +134,10 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
         if families and card["family"] not in families and model_name(card) not in families:
             continue
         material = card["material"]
+        if material not in present:  # only a material the dataset does not hold is skipped
+            continue
         if material not in cache:
-            try:
-                cache[material] = load_material(dataset_dir, material)
-            except DatasetError:
-                continue
+            cache[material] = load_material(dataset_dir, material)
         with warnings.catch_warnings():  # a format-1 card: the table's note says it (no intervals)
             warnings.simplefilter("ignore")
             fm = ForwardModel(net, card)

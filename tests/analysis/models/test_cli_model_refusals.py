@@ -109,3 +109,49 @@ def test_train_refuses_too_few_gaits_for_a_split(tmp_path):
     line = one_line_refusal(run("train", ds, "-f", "linear", "-o", out, "--no-holdout"))
     assert "0 validation and 0 test gaits" in line and "--no-holdout" not in line
     assert not out.exists()
+
+
+# --- evaluate: the dataset's own errors, and where the evaluation goes -------------------------------------------
+
+
+def _damaged(ds: Path, tmp: Path, how: str) -> Path:
+    import json
+    import shutil
+
+    out = tmp / how.replace(" ", "_")
+    shutil.copytree(ds, out)
+    if how == "gaits deleted":
+        (out / "gaits.parquet").unlink()
+    elif how == "gaits truncated":
+        (out / "gaits.parquet").write_bytes((ds / "gaits.parquet").read_bytes()[:300])
+    elif how == "meta missing":
+        (out / "meta.json").unlink()
+    elif how == "meta broken":
+        (out / "meta.json").write_text("{")
+    elif how == "format 2":
+        meta = json.loads((out / "meta.json").read_text())
+        meta["format_version"] = 2
+        (out / "meta.json").write_text(json.dumps(meta))
+    elif how == "a campaign":
+        for p in out.iterdir():
+            p.unlink()
+        (out / "journal.jsonl").write_text("")
+    return out
+
+
+@pytest.mark.parametrize(("how", "said"), [
+    ("gaits deleted", "gaits.parquet: not found"), ("gaits truncated", "gaits.parquet: changed"),
+    ("meta missing", "no meta.json"), ("meta broken", "corrupt meta.json"), ("format 2", "dataset format 2"),
+    ("a campaign", "a campaign directory, not a dataset")])
+def test_evaluate_says_what_is_wrong_with_the_dataset(small, tmp_path, how, said):
+    ds = _damaged(small["ds"], tmp_path, how)
+    line = one_line_refusal(run("evaluate", small["models"], ds, "-o", tmp_path / "e"))
+    assert said in line and "holds none of the materials" not in line
+    assert not (tmp_path / "e").exists()
+
+
+def test_evaluate_still_skips_a_material_the_dataset_lacks(small, tmp_path):
+    other = write_synthetic_dataset(tmp_path / "rigid", material="rigid", seed=2, directions=(0,), bins=8,
+                                    gaits=pd.read_parquet(small["ds"] / "gaits.parquet"))
+    line = one_line_refusal(run("evaluate", small["models"], other, "-o", tmp_path / "e"))
+    assert "holds none of the materials of the models" in line
