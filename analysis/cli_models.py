@@ -191,7 +191,9 @@ def _check_models_out(models_dir: Path) -> None:
               help=f"Only these families or model names (default: all found): {', '.join(family_names())}, "
                    f"FAMILY-ensN.")
 @click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
-def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...], threads: int) -> None:
+@click.option("--force", is_flag=True, help="Replace an evaluation already in the output directory.")
+def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...], threads: int,
+             force: bool) -> None:
     """The paper's model table for every model in MODELS on DATASET: test split and holdout, against the noise,
     with the calibrated 90 % intervals' coverage, width and spread-vs-error rank correlation."""
     from analysis.dataset import DatasetError
@@ -200,13 +202,18 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
     from analysis.models.evaluate import evaluate as run_evaluation
     from analysis.models.training import torch_threads
 
+    out_dir = out_dir or models_dir
+    _check_evaluation_out(out_dir, force)
     try:
         with torch_threads(threads):
             table = run_evaluation(models_dir, dataset, time.perf_counter, family or None)
     except (ModelLoadError, DatasetError) as exc:
         raise _fail(exc) from None
-    out_dir = out_dir or models_dir
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise click.ClickException(f"{out_dir}: cannot create the output directory ({exc.strerror}); choose a "
+                                   "writable -o") from None
     click.echo(to_text(table.drop(columns=["thrust_cover90", "power_cover90", "thrust_width90_n", "power_width90_w",
                                            "thrust_spearman", "power_spearman"])))
     click.echo("noise = mean cycle-to-cycle std over the used cycles; *_vs_noise = error / noise; "
@@ -226,6 +233,33 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
 
     eval_inputs.write(out_dir, eval_inputs.fingerprint(models_dir, dataset, family or None))  # the report checks it
     click.echo(f"wrote {out_dir / 'evaluation.md'} and {out_dir / 'evaluation.csv'}")
+
+
+#: what `finbench evaluate` writes into its output directory
+EVALUATION_FILES = ("evaluation.md", "evaluation.csv", "evaluation.inputs.json")
+
+
+def _check_evaluation_out(out_dir: Path, force: bool) -> None:
+    """-o of evaluate (checked before evaluating): not a campaign, a dataset or a folder of recordings (the
+    evaluation is never mixed into them), not under a file, and no evaluation already there unless --force."""
+    from analysis.cli_verify import kind_of
+
+    top = out_dir
+    while not top.exists() and top.parent != top:
+        top = top.parent
+    if not top.is_dir():
+        raise click.ClickException(f"{out_dir}: {top} is a file, not a directory; choose another -o")
+    if out_dir.is_dir():
+        kind = kind_of(out_dir)
+        if kind in ("campaign", "dataset", "recordings") or (out_dir / "gaits.parquet").exists():
+            what = {"campaign": "a campaign directory (journal.jsonl)", "recordings": "a folder of recordings"}.get(
+                kind, "a dataset (meta.json, gaits.parquet)")
+            raise click.ClickException(f"{out_dir}: {what}; write the evaluation elsewhere (-o a new directory, or "
+                                       "leave -o out to write it into MODELS)")
+    there = [n for n in EVALUATION_FILES if (out_dir / n).exists()]
+    if there and not force:
+        raise click.ClickException(f"{out_dir / there[0]}: an evaluation is already there; pass --force to replace "
+                                   "it, or choose another -o")
 
 
 @click.command()

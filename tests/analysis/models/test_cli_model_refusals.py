@@ -155,3 +155,28 @@ def test_evaluate_still_skips_a_material_the_dataset_lacks(small, tmp_path):
                                     gaits=pd.read_parquet(small["ds"] / "gaits.parquet"))
     line = one_line_refusal(run("evaluate", small["models"], other, "-o", tmp_path / "e"))
     assert "holds none of the materials of the models" in line
+
+
+def test_evaluate_refuses_a_campaign_or_dataset_as_output(small, tmp_path):
+    camp = tmp_path / "campaign"
+    camp.mkdir()
+    (camp / "journal.jsonl").write_text("{}\n")
+    line = one_line_refusal(run("evaluate", small["models"], small["ds"], "-o", camp))
+    assert "a campaign directory" in line and "elsewhere" in line
+    assert sorted(p.name for p in camp.iterdir()) == ["journal.jsonl"]
+    before = sorted(p.name for p in small["ds"].iterdir())
+    line = one_line_refusal(run("evaluate", small["models"], small["ds"], "-o", small["ds"]))
+    assert "a dataset" in line and sorted(p.name for p in small["ds"].iterdir()) == before
+
+
+def test_evaluate_refuses_to_overwrite_an_evaluation_without_force(small, tmp_path):
+    out = tmp_path / "e"
+    res = run("evaluate", small["models"], small["ds"], "-o", out)
+    assert res.exit_code == 0, res.output
+    (out / "evaluation.md").write_text("my notes")
+    line = one_line_refusal(run("evaluate", small["models"], small["ds"], "-o", out))
+    assert "evaluation.md: an evaluation is already there" in line and "--force" in line
+    assert (out / "evaluation.md").read_text() == "my notes"
+    res = run("evaluate", small["models"], small["ds"], "-o", out, "--force")
+    assert res.exit_code == 0, res.output
+    assert (out / "evaluation.md").read_text().startswith("| material |")
