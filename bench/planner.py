@@ -103,7 +103,8 @@ def candidates(steps: list[GaitStep]) -> list[GaitStep]:
 
 def check_plan(c: Campaign, steps: list[GaitStep], device: str | None = None) -> None:
     """Refuse, before anything runs, a planned campaign that can measure nothing: no candidate gait (every gait of
-    the table skipped by the attainable-region policy), or an hours budget smaller than its shortest gait.
+    the table skipped by the attainable-region policy), an adaptive seed design as large as the budget (the planner
+    would choose nothing), or an hours budget smaller than its shortest gait.
     CampaignError names the key and the fix."""
     from bench.campaign import CampaignError
     from bench.estimate import duration, estimate
@@ -115,6 +116,11 @@ def check_plan(c: Campaign, steps: list[GaitStep], device: str | None = None) ->
         raise CampaignError(f"plan.strategy = {c.plan_strategy!r}: no candidate gaits (all {len(steps)} of the "
                             "table are skipped by the attainable-region policy); add attainable gaits to the table "
                             "or set [attainable] policy to 'run' or 'clip'")
+    budget = budget_gaits(c, len(cands))
+    if c.plan_strategy == "adaptive" and c.plan_seed_gaits >= budget:
+        raise CampaignError(f"plan.seed_gaits = {c.plan_seed_gaits} is not below the budget of {budget} gaits: the "
+                            "whole campaign would be the space-filling seed design and the planner would choose no "
+                            "gait; lower plan.seed_gaits or raise plan.budget_gaits")
     if c.plan_budget_hours > 0:
         shortest = min(estimate(c, [s], device).device_s for s in {s.gait.frequency_hz: s for s in cands}.values())
         if c.plan_budget_hours * 3600.0 < shortest:

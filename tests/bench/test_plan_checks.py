@@ -127,3 +127,15 @@ def test_junit_of_an_unfinished_planned_campaign_lists_the_remaining_budget(tmp_
     import xmlschema
 
     xmlschema.XMLSchema(Path(__file__).with_name("data") / "junit-10.xsd").validate(tmp_path / "j.xml")
+
+
+def test_an_adaptive_seed_design_as_large_as_the_budget_is_refused(tmp_path):
+    # 4 candidates, budget 3, the default seed design of 24: every gait would be the seed design's, none chosen
+    toml = _write(tmp_path, "seed.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="adaptive",
+                  plan="budget_gaits = 3")
+    _refused(finbench("campaign", "check", str(toml), cwd=tmp_path), "plan.seed_gaits = 24", "budget of 3 gaits")
+    _refused(finbench("run", str(toml), "--out", "out", "--yes", cwd=tmp_path), "plan.seed_gaits")
+    assert not (tmp_path / "out").exists()
+    ok = _write(tmp_path, "ok.toml", stroke="[15, 25]", freq="[1.0, 1.5]", strategy="adaptive",
+                plan="budget_gaits = 3\nseed_gaits = 2")
+    assert finbench("campaign", "check", str(ok), cwd=tmp_path).returncode == 0
