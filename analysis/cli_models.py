@@ -84,6 +84,7 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
     from analysis.models.training import (
         TrainingDataError,
         TrainSettings,
+        calibration_shortfall,
         check_trainable,
         resolve_calibration,
         train_ensemble,
@@ -117,17 +118,26 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
     settings = TrainSettings(seed=seed, max_epochs=max_epochs, patience=patience, threads=threads, device=device,
                              holdout=holdout, cal_fraction=calibration_fraction, cal_scheme=calibration_split)
     resolved = {m: resolve_calibration(datas[m], settings.resolved(families[0])) for m in materials}
+    short = {}
     try:  # every material checked before any model is trained: a refusal leaves nothing behind
         for m in materials:
             check_trainable(datas[m], resolved[m][1])
+            short[m] = calibration_shortfall(datas[m], resolved[m][0], resolved[m][1])
     except TrainingDataError as exc:
         raise _fail(exc) from None
+    for m in materials:
+        _, why, fix = short[m]
+        if why and calibration_split in ("random", "planes"):  # asked for by name: refused, not silently dropped
+            raise click.ClickException(f"{m}: --calibration {calibration_split}: {why}; {fix}, or pass "
+                                       "--calibration none to train without intervals")
     for m in materials:
         data = datas[m]
         used, split, fallback = resolved[m]
         counts = split.counts()
         if fallback:
             click.echo(f"{m}: {fallback}")
+        if short[m][1]:  # the default scheme: the models are saved without intervals, their cards say why
+            click.echo(f"{m}: no prediction intervals: {short[m][1]}; {short[m][2]}")
         if used.cal_scheme == "planes":
             folds = data.plane_folds(split, settings.split_seed)
             cal = (f"calibration: {len(folds)} leave-one-plane-out folds ("
@@ -224,7 +234,10 @@ def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tupl
                    "spread-vs-error Spearman (ensembles)")
         click.echo(to_text(cov))
     else:
-        click.echo("no model with prediction intervals (retrain with `finbench train` for calibrated intervals)")
+        why = table.attrs.get("no_intervals") or {}
+        click.echo("no model with prediction intervals" + (":" if why else ""))
+        for name, reason in why.items():
+            click.echo(f"  {name}: {reason}")
     for split in ("test", "holdout"):
         click.echo(f"ranking by thrust error ({split}): {' < '.join(ranking(table, split))}")
     (out_dir / "evaluation.md").write_text(to_markdown(table))

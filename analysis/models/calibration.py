@@ -44,6 +44,44 @@ def conformal_quantile(scores: np.ndarray, level: float) -> float:
     return float(s[rank - 1]) if 1 <= rank <= len(s) else float("inf")
 
 
+def min_scores(level: float = LEVEL) -> int:
+    """The fewest calibration scores that give a finite split-conformal quantile at `level` (9 at 90 %)."""
+    n = 1
+    while int(np.ceil(round(level * (n + 1), 9))) > n:
+        n += 1
+    return n
+
+
+#: the fewest calibration gaits a card's 90 % intervals need; with fewer the card records why it has none
+MIN_SCORES = min_scores(LEVEL)
+
+
+def no_intervals(reason: str, fix: str, gaits: int, info: dict[str, Any]) -> dict[str, Any]:
+    """The card's `calibration` section when the calibration gaits cannot give a finite 90 % interval: method
+    'none', no scores, and why (`reason`, `fix`), so every later message about the missing intervals quotes it."""
+    return {"version": 1, "method": "none", "gaits": int(gaits), "level": LEVEL, "needed": MIN_SCORES, **info,
+            "reason": reason, "fix": fix}
+
+
+def absence(card: dict[str, Any]) -> tuple[str, str]:
+    """(why, fix) of a card without prediction intervals, for messages: format 1, --calibration none, or too few
+    calibration gaits (the reason its calibration section records; older cards: what their settings say)."""
+    c = card.get("calibration")
+    if card.get("format_version", 1) < 2:
+        return "card format 1 has no calibration", "retrain with `finbench train` to get them"
+    if isinstance(c, dict) and c.get("method") == "none":
+        return str(c.get("reason") or "too few calibration gaits"), str(c.get("fix") or "record more gaits")
+    if isinstance(c, dict):  # an older card with a calibration too small for a finite 90 % quantile
+        return (f"its calibration holds {c.get('gaits')} gaits, a 90 % interval needs at least {MIN_SCORES}",
+                "record more gaits, or retrain with --calibration random keeping at least "
+                f"{MIN_SCORES} calibration gaits")
+    if ((card.get("training") or {}).get("cal_scheme") or "none") == "none":
+        return ("trained without a calibration split (--calibration none)",
+                "retrain with `finbench train` (without --calibration none) to get them")
+    return ("too few gaits or trained levels for a calibration (no calibration gaits or folds)",
+            f"record more gaits, or retrain with --calibration random keeping at least {MIN_SCORES} calibration gaits")
+
+
 def encode_f32(a: np.ndarray) -> str:
     """A 1-D array as base64 of little-endian float32 (the card's compact number lists)."""
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
@@ -98,14 +136,18 @@ class Calibration:
 
     @classmethod
     def from_card(cls, card: dict[str, Any]) -> Calibration | None:
-        """The card's calibration; None when it has none (format 1, or trained without a calibration split)."""
+        """The card's calibration; None when it has none (format 1, trained without a calibration split, too few
+        calibration gaits: method 'none', or an older card whose 90 % quantile is infinite; `absence` says why)."""
         c = card.get("calibration")
-        if not c:
+        if not c or c.get("method") == "none":
             return None
         per = [c["targets"][name] for name in TARGETS]
+        q90 = np.array([p["q"]["0.9"] for p in per], np.float64)
+        if not np.isfinite(q90).all():
+            return None
         scores = tuple(np.sort(decode_f32(p["scores_f32_b64"])) for p in per)
-        return cls(c["method"] == "normalised", scores, np.array([p["beta"] for p in per], np.float64),
-                   np.array([p["q"]["0.9"] for p in per], np.float64), int(c["gaits"]))
+        return cls(c["method"] == "normalised", scores, np.array([p["beta"] for p in per], np.float64), q90,
+                   int(c["gaits"]))
 
     def q(self, level: float) -> np.ndarray:
         """(2,) the conformal quantile of the scores at `level` per target (q90 stored, others computed)."""

@@ -14,6 +14,7 @@ import pandas as pd
 
 from analysis.dataset import DatasetError
 from analysis.models.artifacts import find_cards, load_model, model_name
+from analysis.models.calibration import absence
 from analysis.models.data import MaterialData, dataset_materials, load_material
 from analysis.models.predict import ForwardModel
 from analysis.models.training import torch_threads
@@ -106,7 +107,7 @@ def _rows(model: ForwardModel, card: dict[str, Any], data: MaterialData, clock: 
         if name == "holdout" and n_cal_held:
             note.append(f"holdout less its {n_cal_held} calibration gaits")
         if model.calibration is None:
-            note.append("no intervals (retrain)")
+            note.append(f"no intervals ({absence(card)[0]})")
         e, noise = err[m].mean(axis=0), data.noise[m].mean(axis=0)
         rows.append({
             "material": data.material, "family": model.name, "split": name, "gaits": int(m.sum()),
@@ -129,6 +130,7 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
     present = set(dataset_materials(dataset_dir))  # a missing, damaged or foreign dataset says so itself
     rows: list[dict] = []
     cache: dict[str, MaterialData] = {}
+    no_intervals: dict[str, str] = {}
     for path in cards:
         net, card = load_model(path)
         if families and card["family"] not in families and model_name(card) not in families:
@@ -142,9 +144,13 @@ def evaluate(models_dir: Path | str, dataset_dir: Path | str, clock: Callable[[]
             warnings.simplefilter("ignore")
             fm = ForwardModel(net, card)
         rows += _rows(fm, card, cache[material], clock)
+        if fm.calibration is None:
+            no_intervals[f"{material}/{fm.name}"] = "; ".join(absence(card))
     if not rows:
         raise DatasetError(f"{dataset_dir}: holds none of the materials of the models under {models_dir}")
-    return pd.DataFrame(rows, columns=list(COLUMNS))
+    table = pd.DataFrame(rows, columns=list(COLUMNS))
+    table.attrs["no_intervals"] = no_intervals  # model -> why it has no intervals and the fix
+    return table
 
 
 def _fmt(v: Any, col: str) -> str:

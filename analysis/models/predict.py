@@ -17,7 +17,7 @@ import torch
 
 from analysis.models.artifacts import load_model, model_name, model_paths, resolve_name
 from analysis.models.base import ForwardNet
-from analysis.models.calibration import LEVEL, Z90, Calibration, UncalibratedError
+from analysis.models.calibration import LEVEL, Z90, Calibration, UncalibratedError, absence
 from analysis.models.ensemble import Ensemble, batched_members
 from analysis.models.families import Family, family_names, get_family
 from analysis.models.neural import DenseFastPath, LstmFastPath
@@ -147,9 +147,8 @@ class ForwardModel:
 
     def _uncalibrated(self) -> str:
         where = self.card.get("_path", f"{self.material}/{self.name}")
-        why = ("card format 1 has no calibration" if self.card.get("format_version", 1) < 2
-               else "trained without a calibration split (--calibration none)")
-        return f"{where}: no prediction intervals ({why}); retrain with `finbench train` to get them"
+        why, fix = absence(self.card)
+        return f"{where}: no prediction intervals ({why}); {fix}"
 
     @property
     def calibrated(self) -> bool:

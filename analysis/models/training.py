@@ -14,8 +14,8 @@ import torch
 from tqdm import tqdm
 
 from analysis.models.base import ForwardNet
-from analysis.models.calibration import fit_calibration
-from analysis.models.data import CAL_FRACTIONS, MaterialData, Split
+from analysis.models.calibration import MIN_SCORES, fit_calibration, no_intervals
+from analysis.models.data import CAL_FRACTIONS, FOLD_MIN_LEVELS, MaterialData, Split
 from analysis.models.ensemble import Ensemble
 from analysis.models.families import Family, get_family
 from analysis.models.validity import build_validity
@@ -216,6 +216,48 @@ def resolve_calibration(data: MaterialData, settings: TrainSettings) -> tuple[Tr
     return s, _split(data, s), f"holdout calibration not possible ({why}): leave-one-plane-out folds instead"
 
 
+def calibration_count(data: MaterialData, s: TrainSettings, split: Split) -> tuple[int, str]:
+    """(calibration gaits, what they are) for s.cal_scheme on `split` ('none': 0)."""
+    if s.cal_scheme == "planes":
+        folds = data.plane_folds(split, s.split_seed)
+        if not folds:
+            return 0, (f"no input has {FOLD_MIN_LEVELS} trained levels for a leave-one-plane-out fold, so there are "
+                       "no calibration gaits")
+        n = sum(int(k.sum()) for _, k in folds)
+        many = len(folds) > 1
+        return n, f"the {len(folds)} leave-one-plane-out fold{'s hold' if many else ' holds'} {n} calibration gaits"
+    n = int(split.cal.sum())
+    return n, f"the {s.cal_scheme} calibration split holds {n} gaits"
+
+
+def random_fraction(data: MaterialData, s: TrainSettings) -> float | None:
+    """The smallest --calibration-fraction (0.01 steps, at most 0.5) whose random calibration split holds at least
+    MIN_SCORES gaits and leaves a gait to train on; None when none does."""
+    for f in np.round(np.arange(0.01, 0.505, 0.01), 2):
+        sp = data.split(s.holdout, s.test_fraction, s.val_fraction, s.split_seed, float(f), "random")
+        if sp.cal.sum() >= MIN_SCORES and sp.train.sum() >= 1:
+            return float(f)
+    return None
+
+
+def calibration_shortfall(data: MaterialData, s: TrainSettings, split: Split) -> tuple[int, str, str]:
+    """(calibration gaits, why, fix): why is '' when s.cal_scheme gives a finite 90 % interval on `split` (at least
+    MIN_SCORES calibration gaits) or is 'none'; else it names the count and the minimum, and fix what would help."""
+    if s.cal_scheme == "none":
+        return 0, "", ""
+    n, what = calibration_count(data, s, split)
+    if n >= MIN_SCORES:
+        return n, "", ""
+    why = f"{what}; a 90 % interval needs at least {MIN_SCORES}"
+    f = random_fraction(data, s)
+    if f is not None and (s.cal_scheme != "random" or f > (s.cal_fraction or 0.0)):
+        fix = (f"record more gaits, or train with --calibration random --calibration-fraction {f:g} (keeps "
+               f"{MIN_SCORES} calibration gaits out of training)")
+    else:
+        fix = "record more gaits (docs/campaign.md)"
+    return n, why, fix
+
+
 def _fit_one(data: MaterialData, row: Family, s: TrainSettings, split: Split, dev: torch.device,
              progress: bool) -> tuple[ForwardNet, dict[str, Any], torch.device]:
     """One model of `row` fitted on split.train (seeded by s.seed); on CPU, eval mode."""
@@ -260,7 +302,8 @@ def _mean_spread(model: ForwardNet | Ensemble, x: np.ndarray) -> tuple[np.ndarra
 
 def _calibrate(model: ForwardNet | Ensemble, data: MaterialData, row: Family, s: TrainSettings, split: Split,
                members: int, progress: bool) -> dict[str, Any] | None:
-    """The calibration section (analysis.models.calibration) by s.cal_scheme; None for 'none' or nothing to score.
+    """The calibration section (analysis.models.calibration) by s.cal_scheme; None for 'none'; method 'none' with
+    the reason when the scheme gives fewer than MIN_SCORES calibration gaits (`calibration_shortfall`).
 
     'holdout': the trained model scored on the holdout's calibration gaits (their ids go into the card, so evaluate
     reports coverage on the other holdout gaits only). 'random': the trained model scored on the calibration split.
@@ -268,6 +311,11 @@ def _calibrate(model: ForwardNet | Ensemble, data: MaterialData, row: Family, s:
     settings) fitted without the fold's gaits scores them; the scores of every fold are pooled (cross-conformal)."""
     x, y = data.x, data.y
     base = {"split": s.cal_scheme, "split_seed": s.split_seed}
+    if s.cal_scheme == "none":
+        return None
+    n, why, fix = calibration_shortfall(data, s, split)
+    if why:  # an interval from fewer scores would be infinite: none, and the card says why
+        return no_intervals(why, fix, n, base)
     if s.cal_scheme == "holdout":
         if not split.cal.any():
             return None

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
@@ -20,9 +21,9 @@ GRID = {"frequency_hz": (1.0, 1.5, 2.0), "stroke_amplitude_deg": (15.0, 32.5, 55
         "direction": (0,)}
 
 
-def small_dataset(out: Path, n: int, seed: int = 1) -> Path:
+def small_dataset(out: Path, n: int, seed: int = 1, grid: dict | None = None) -> Path:
     """The first `n` forward gaits of a 108-gait grid (20 of the first 60 in the paper's holdout)."""
-    rows = list(itertools.product(*(GRID[c] for c in GAIT_COLUMNS)))[:n]
+    rows = list(itertools.product(*((grid or GRID)[c] for c in GAIT_COLUMNS)))[:n]
     g = pd.DataFrame(rows, columns=list(GAIT_COLUMNS)).astype({"direction": "int8"})
     return write_synthetic_dataset(out, material=MATERIAL, seed=seed, directions=(0,), bins=8, gaits=g)
 
@@ -180,3 +181,95 @@ def test_evaluate_refuses_to_overwrite_an_evaluation_without_force(small, tmp_pa
     res = run("evaluate", small["models"], small["ds"], "-o", out, "--force")
     assert res.exit_code == 0, res.output
     assert (out / "evaluation.md").read_text().startswith("| material |")
+
+
+# --- too few calibration gaits: no infinite intervals, and the card says why ----------------------------------
+
+
+def test_train_refuses_a_random_calibration_too_small_for_90_percent(small, tmp_path):
+    out = tmp_path / "m"
+    line = one_line_refusal(run("train", small["ds"], "-f", "dnn", "--ensemble", "3", "--calibration", "random",
+                                "--max-epochs", "2", "-o", out, "-q"))
+    assert "--calibration random: the random calibration split holds 6 gaits" in line
+    assert "a 90 % interval needs at least 9" in line and "--calibration-fraction 0.22" in line
+    assert "--calibration none" in line
+    assert not out.exists()
+
+
+def test_default_calibration_too_small_saves_no_intervals_and_says_why(small, tmp_path):
+    import json
+    import math
+
+    from analysis.models.predict import ForwardModel
+
+    out = tmp_path / "m"
+    res = run("train", small["ds"], "-f", "linear", "-o", out, "-q")
+    assert res.exit_code == 0, res.output
+    said = [ln for ln in res.output.splitlines() if "no prediction intervals" in ln]
+    assert len(said) == 1 and "3 calibration gaits; a 90 % interval needs at least 9" in said[0], res.output
+    text = (out / MATERIAL / "linear.json").read_text()
+    assert "Infinity" not in text
+    cal = json.loads(text)["calibration"]
+    assert cal["method"] == "none" and cal["gaits"] == 3 and cal["needed"] == 9 and "needs at least 9" in cal["reason"]
+    fm = ForwardModel.load(out, MATERIAL, "linear")
+    assert not fm.calibrated and "a 90 % interval needs at least 9" in fm.notes[0]
+    assert "--calibration none" not in fm.notes[0]
+    mu, sigma = fm.predict_sigma(np.array([[1.5, 30.0, 20.0, 0.0, 0.0]], np.float32))
+    assert math.isfinite(float(mu[0, 0])) and not sigma.any()
+    res = run("evaluate", out, small["ds"])
+    assert res.exit_code == 0, res.output
+    assert "(retrain)" not in res.output and "--calibration none" not in res.output
+    assert "no model with prediction intervals:" in res.output and "needs at least 9" in res.output
+
+
+def test_no_plane_folds_says_too_few_levels_not_calibration_none(tmp_path):
+    """Bug: a calibration that fell back and found no fold left `calibration: null`, and every later message said
+    the model was trained with --calibration none (which nobody passed) or asked to retrain (which gives the same)."""
+    grid = {**GRID, "pitch_amplitude_deg": (0.0, 15.0, 32.0)}  # no input has 4 levels: no leave-one-plane-out fold
+    ds = small_dataset(tmp_path / "ds", 81, grid=grid)
+    out = tmp_path / "m"
+    res = run("train", ds, "-f", "linear", "-o", out, "-q")
+    assert res.exit_code == 0, res.output
+    assert "no prediction intervals: no input has 4 trained levels for a leave-one-plane-out fold" in res.output
+    res = run("evaluate", out, ds)
+    assert res.exit_code == 0, res.output
+    assert "--calibration none" not in res.output and "(retrain)" not in res.output
+    assert "no intervals (no input has 4 trained levels" in (out / "evaluation.md").read_text()
+
+
+def test_older_cards_without_usable_calibration_name_the_real_reason(small, tmp_path):
+    import json
+    import shutil
+
+    from analysis.models.predict import ForwardModel
+
+    shutil.copytree(small["models"], tmp_path / "m")
+    card = tmp_path / "m" / MATERIAL / "linear.json"
+    d = json.loads(card.read_text())
+    d["calibration"] = None  # what a fallback with no fold wrote before
+    d["training"]["cal_scheme"] = "planes"
+    card.write_text(json.dumps(d))
+    note = ForwardModel.load(card).notes[0]
+    assert "too few gaits or trained levels for a calibration" in note and "--calibration none" not in note
+    d["training"]["cal_scheme"] = "none"  # the user did pass --calibration none
+    card.write_text(json.dumps(d))
+    assert "(--calibration none)" in ForwardModel.load(card).notes[0]
+
+
+def test_an_older_card_with_an_infinite_90_quantile_has_no_intervals(small, tmp_path):
+    import json
+    import shutil
+
+    from analysis.models.calibration import fit_calibration
+    from analysis.models.predict import ForwardModel
+
+    shutil.copytree(small["models"], tmp_path / "m")
+    card = tmp_path / "m" / MATERIAL / "linear.json"
+    d = json.loads(card.read_text())
+    y = np.ones((5, 2))
+    d["calibration"] = fit_calibration(y, y * 0.9, None, {"split": "random"})  # 5 scores: q90 infinite
+    assert d["calibration"]["targets"]["thrust_n"]["q"]["0.9"] == np.inf
+    card.write_text(json.dumps(d))
+    fm = ForwardModel.load(card)
+    assert not fm.calibrated and "its calibration holds 5 gaits, a 90 % interval needs at least 9" in fm.notes[0]
+
