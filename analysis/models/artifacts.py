@@ -183,8 +183,98 @@ def read_card(path: Path | str) -> dict[str, Any]:
     name = weights.get("file") if isinstance(weights, dict) else None
     if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
         raise ModelLoadError(f"{card_path}: its `weights` must name a file beside the card (got {weights!r}); {fix}")
+    damage = card_damage(card)
+    if damage:
+        members = (card.get("ensemble") or {}).get("members") if isinstance(card.get("ensemble"), dict) else None
+        again = f"finbench train DATASET -f {card['family']}{f' --ensemble {members}' if members else ''} -o MODELS"
+        raise ModelLoadError(f"{card_path}: model card is damaged: {damage}; retrain it ({again} --force)")
     card["_path"] = str(card_path)
     return card
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _b64_floats(v: Any, width: int) -> bool:
+    """`v` is base64 of float32 values, a whole number of rows of `width` (the card's compact number lists)."""
+    import base64
+    import binascii
+
+    if not isinstance(v, str):
+        return False
+    try:
+        n = len(base64.b64decode(v, validate=True))
+    except (binascii.Error, ValueError):
+        return False
+    return n % (4 * width) == 0
+
+
+def _validity_damage(v: Any) -> str:
+    from analysis.models.validity import CONTINUOUS
+
+    if not isinstance(v, dict):
+        return f"`validity` is not a section (got {v!r:.40})"
+    dirs = v.get("directions")
+    if not isinstance(dirs, list) or not dirs or any(d not in (0, 1) or isinstance(d, bool) for d in dirs):
+        return f"`validity.directions` must list the trained directions 0 and/or 1 (got {dirs!r:.40})"
+    if not _number(v.get("threshold")) or not v["threshold"] >= 0:
+        return f"`validity.threshold` must be a number >= 0 (got {v.get('threshold')!r:.40})"
+    per = v.get("per_direction")
+    if not isinstance(per, dict):
+        return "`validity.per_direction` is missing"
+    for d in dirs:
+        p = per.get(str(d))
+        if not isinstance(p, dict):
+            return f"`validity.per_direction.{d}` is missing"
+        ranges = p.get("ranges")
+        if not isinstance(ranges, dict) or any(
+                not isinstance(ranges.get(c), list) or len(ranges[c]) != 2 or not all(map(_number, ranges[c]))
+                for c in CONTINUOUS):
+            return f"`validity.per_direction.{d}.ranges` must give [min, max] of {', '.join(CONTINUOUS)}"
+        if not _b64_floats(p.get("points_f32_b64"), len(CONTINUOUS)) or not p["points_f32_b64"]:
+            return f"`validity.per_direction.{d}.points_f32_b64` is not the training gaits' base64 float32 points"
+    return ""
+
+
+def _calibration_damage(c: Any) -> str:
+    if c is None:  # trained with --calibration none
+        return ""
+    if not isinstance(c, dict):
+        return f"`calibration` is not a section (got {c!r:.40})"
+    method = c.get("method")
+    if method == "none":  # too few calibration gaits: the reason is recorded
+        return "" if isinstance(c.get("reason"), str) else "`calibration.reason` is missing"
+    if method not in ("absolute", "normalised"):
+        return f"`calibration.method` {method!r:.40} is none of absolute, normalised, none"
+    if not isinstance(c.get("gaits"), int) or isinstance(c.get("gaits"), bool):
+        return "`calibration.gaits` must be a count"
+    targets = c.get("targets")
+    if not isinstance(targets, dict):
+        return "`calibration.targets` is missing"
+    for name in TARGETS:
+        t = targets.get(name)
+        if not isinstance(t, dict):
+            return f"`calibration.targets.{name}` is missing"
+        if not isinstance(t.get("q"), dict) or not _number(t["q"].get("0.9")):
+            return f"`calibration.targets.{name}.q` must hold the 90 % quantile (\"0.9\": a number)"
+        if not _number(t.get("beta")):
+            return f"`calibration.targets.{name}.beta` must be a number"
+        if not _b64_floats(t.get("scores_f32_b64"), 1):
+            return f"`calibration.targets.{name}.scores_f32_b64` is not base64 float32 scores"
+    return ""
+
+
+def card_damage(card: dict[str, Any]) -> str:
+    """'' when the card's `validity` and `calibration` sections have the shape this finbench writes; else what is
+    wrong, for "model card is damaged: <what>". Format 1 cards predate both sections and are not checked (they load
+    with validity unknown and no intervals)."""
+    if card.get("format_version") == 1:
+        return ""
+    for key in ("validity", "calibration"):
+        if key not in card:
+            return f"no `{key}` section (format {card.get('format_version')} cards have one)"
+    return _validity_damage(card["validity"]) or _calibration_damage(card["calibration"])
 
 
 def load_model(path: Path | str, material: str | None = None) -> tuple[ForwardNet | Ensemble, dict[str, Any]]:

@@ -273,3 +273,75 @@ def test_an_older_card_with_an_infinite_90_quantile_has_no_intervals(small, tmp_
     fm = ForwardModel.load(card)
     assert not fm.calibrated and "its calibration holds 5 gaits, a 90 % interval needs at least 9" in fm.notes[0]
 
+
+# --- damaged cards ----------------------------------------------------------------------------------------------
+
+
+def _edit(d: dict, how: str) -> None:
+    if how == "q missing":
+        d["calibration"] = {"version": 1, "method": "absolute", "gaits": 20, "targets": {
+            t: {"beta": 0.0, "q": {"0.5": 0.1}, "scores_f32_b64": ""} for t in ("thrust_n", "power_w")}}
+    elif how == "calibration yes":
+        d["calibration"] = "yes"
+    elif how == "calibration removed":
+        del d["calibration"]
+    elif how == "validity removed":
+        del d["validity"]
+    elif how == "validity yes":
+        d["validity"] = "yes"
+    elif how == "validity points broken":
+        d["validity"]["per_direction"]["0"]["points_f32_b64"] = "not base64!"
+    elif how == "validity directions wrong":
+        d["validity"]["directions"] = ["forward"]
+
+
+DAMAGE = {"q missing": "`calibration.targets.thrust_n.q` must hold the 90 % quantile",
+          "calibration yes": "`calibration` is not a section", "calibration removed": "no `calibration` section",
+          "validity removed": "no `validity` section", "validity yes": "`validity` is not a section",
+          "validity points broken": "points_f32_b64", "validity directions wrong": "`validity.directions`"}
+
+
+@pytest.mark.parametrize("how", list(DAMAGE))
+def test_a_damaged_card_is_refused_everywhere_in_one_line(small, tmp_path, how):
+    import json
+    import shutil
+
+    from analysis.models.artifacts import ModelLoadError
+    from analysis.models.predict import ForwardModel
+
+    models = tmp_path / "m"
+    shutil.copytree(small["models"], models)
+    card = models / MATERIAL / "linear.json"
+    d = json.loads(card.read_text())
+    _edit(d, how)
+    card.write_text(json.dumps(d))
+    with pytest.raises(ModelLoadError, match="linear.json: model card is damaged: .*retrain it \\(finbench train"):
+        ForwardModel.load(card)
+    for args in (["evaluate", models, small["ds"], "-o", tmp_path / "e", "-f", "linear"],
+                 ["interpolate", models, "-f", "linear", "-o", tmp_path / "g.parquet"],
+                 ["inverse", models, "--material", MATERIAL, "--family", "linear", "--target", "0.05",
+                  "--current", "1.5,30,20,0"]):
+        line = one_line_refusal(run(*args))
+        assert "linear.json: model card is damaged" in line and DAMAGE[how] in line, (args[0], line)
+        assert "retrain it (finbench train DATASET -f linear -o MODELS --force)" in line
+    assert not (tmp_path / "e").exists() and not (tmp_path / "g.parquet").exists()
+
+
+def test_a_format_1_card_without_validity_still_loads(small, tmp_path):
+    import json
+    import shutil
+    import warnings
+
+    from analysis.models.predict import ForwardModel
+
+    shutil.copytree(small["models"], tmp_path / "m")
+    card = tmp_path / "m" / MATERIAL / "linear.json"
+    d = json.loads(card.read_text())
+    for key in ("name", "ensemble", "validity", "calibration"):
+        d.pop(key)
+    d["format_version"] = 1
+    card.write_text(json.dumps(d))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fm = ForwardModel.load(card)
+    assert not fm.validity.known and not fm.calibrated
