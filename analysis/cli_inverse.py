@@ -27,14 +27,37 @@ def _parse(kind: type, text: str) -> object:
 def _gait(text: str) -> np.ndarray:
     parts = text.split(",")
     if len(parts) not in (4, 5):
-        raise click.BadParameter(f"gait must be F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}")
+        raise click.BadParameter(f"gait must be F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}",
+                                 param_hint="--current")
     try:
         values = [float(p) for p in parts] + ([0.0] if len(parts) == 4 else [])
     except ValueError:
-        raise click.BadParameter(f"gait must be numbers F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}") from None
+        raise click.BadParameter(f"gait must be numbers F,STROKE,PITCH,OFFSET[,DIRECTION], got {text!r}",
+                                 param_hint="--current") from None
     if values[4] not in (0.0, 1.0):
-        raise click.BadParameter("direction must be 0 (forward) or 1 (backward)")
+        raise click.BadParameter("direction must be 0 (forward) or 1 (backward)", param_hint="--current")
+    if not all(math.isfinite(v) for v in values):
+        raise click.BadParameter(f"gait values must be finite numbers, got {text!r}", param_hint="--current")
+    from domain.tables import LOWER, UPPER  # the box the search spans (analysis.inverse.space)
+
+    for name, unit, v, lo, hi in zip(_GAIT_NAMES, _GAIT_UNITS, values, LOWER, UPPER, strict=False):
+        if not lo <= v <= hi:
+            box = ", ".join(f"{n} {a:g}..{b:g} {u}" for n, u, a, b in zip(_GAIT_NAMES, _GAIT_UNITS, LOWER, UPPER,
+                                                                           strict=False))
+            raise click.BadParameter(f"{name} {v:g} {unit} in {text!r} is outside the gait box ({box}); give a "
+                                     "gait inside it", param_hint="--current")
     return np.array(values)
+
+
+_GAIT_NAMES = ("frequency", "stroke", "pitch", "offset")
+_GAIT_UNITS = ("Hz", "deg", "deg", "deg")
+
+
+def _finite_target(target: float) -> float:
+    if not math.isfinite(target):
+        raise click.BadParameter(f"the thrust request must be a finite number of N, got {target}",
+                                 param_hint="--target")
+    return target
 
 
 def _risk(risk: float, max_spread: float | None, max_power: float | None):  # type: ignore[no-untyped-def]
@@ -48,16 +71,29 @@ def _risk(risk: float, max_spread: float | None, max_power: float | None):  # ty
 
 def _selector(models: str, material: str, family: str, algorithm: str, steps: StepSizes, objective: str = "thrust",
               risk: object = None, threads: int = 1):  # type: ignore[no-untyped-def]
+    """(model, Selector, note): the note (None or one line) says a power ceiling is judged on the mean of a model
+    without intervals; the caller prints it once the command has succeeded (a failure stays one line)."""
     from analysis.inverse.forward import load_forward_model
+    from analysis.inverse.risk import NoIntervals, check_intervals
     from analysis.inverse.search import Selector
     from analysis.inverse.threads import decision_threads
 
     try:
         model = load_forward_model(models, material, family)
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise click.ClickException(f"{models} ({material}, {family}): {exc}") from None
+    note = None
+    if risk is not None:  # before any search: on a model without intervals --risk/--max-spread would change nothing
+        name = f"analytic ({material})" if models == "analytic" else f"{models} ({material}, {family})"
+        try:
+            note = check_intervals(model, risk, name)  # type: ignore[arg-type]
+        except NoIntervals as exc:
+            raise click.ClickException(str(exc)) from None
+    try:
         # one decision's small batches: extra BLAS or torch threads only contend (docs/inverse.md, "Threads")
         decision_threads(threads)
         return model, Selector(model, algorithm, steps, objective=objective,  # (checks the model's predictions)
-                               risk=risk)  # type: ignore[arg-type]
+                               risk=risk), note  # type: ignore[arg-type]
     except (RuntimeError, ValueError, OSError) as exc:
         raise click.ClickException(f"{models} ({material}, {family}): {exc}") from None
 
@@ -112,15 +148,19 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
     from analysis.inverse.risk import NoFeasibleGait
 
     w = _parse(Weights, weights)
-    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps), objective,  # type: ignore
+    _finite_target(target)
+    now = _gait(current)  # before the model loads: a bad request is refused at once
+    _, sel, note = _selector(models, material, family, algorithm, _parse(StepSizes, steps), objective,  # type: ignore
                        _risk(risk, max_spread, max_power), threads)
     _untrained(sel, target, models, material, family)
     t0 = time.perf_counter()
     try:
-        res = sel.select(_gait(current), target, w)  # type: ignore[arg-type]
+        res = sel.select(now, target, w)  # type: ignore[arg-type]
     except NoFeasibleGait as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(f"{exc} ({note[len('note: '):]})" if note else str(exc)) from None
     ms = 1e3 * (time.perf_counter() - t0)
+    if note:
+        click.echo(note, err=True)
     (t_lo, t_hi), (p_lo, p_hi) = res.interval()
     g = res.gait
     out = {"gait": {"frequency_hz": g[0], "stroke_amplitude_deg": g[1], "pitch_amplitude_deg": g[2],
@@ -152,6 +192,50 @@ def inverse(models: str, current: str, target: float, weights: str, objective: s
     click.echo(f"search    {algorithm}: {ms:.2f} ms, {res.evaluations} gaits in {res.model_calls} model calls")
 
 
+def _refuse_data_directory(out_dir: str, command: str) -> None:
+    """Refuse an --out that is, or lies inside, a campaign directory (it holds a journal) or a dataset directory:
+    nothing of theirs is mixed with a run's files."""
+    from bench.outputs import data_directory
+
+    inside = data_directory(Path(out_dir) / "_")  # the folder itself and every folder above it
+    if inside is not None:
+        kind, where = inside
+        what = "is" if Path(out_dir).resolve() == where.resolve() else "is inside"
+        raise click.ClickException(f"--out {out_dir} {what} the {kind} directory {where}: {command} writes nothing "
+                                   "there (nothing was written); give an --out outside it")
+
+
+def _check_device_material(device: str, material: str) -> None:
+    """Refuse a device URL that names another fin material than --material (the selector's models'): sim:// and
+    qemu:// name it, a replay:// recording may have recorded it."""
+    from bench.transport import DeviceUrl, TransportError
+
+    try:
+        url = DeviceUrl.parse(device)
+    except TransportError as exc:
+        raise click.ClickException(f"--device {device}: {exc}") from None
+    named: str | None = None
+    if url.scheme == "sim":
+        from bench.transport.sim import sim_material
+
+        named = sim_material(url)
+    elif url.scheme == "qemu":
+        from bench.transport.qemu import qemu_material
+
+        named = qemu_material(url)
+    elif url.scheme == "replay":
+        from bench.transport.replay import recorded_material
+
+        try:
+            named = recorded_material(url)
+        except TransportError:
+            named = None  # a malformed replay URL: DevicePlant.open says so in its own line
+    if named and named != material:
+        raise click.ClickException(f"--device {device} is a {named} fin but --material is {material} (the selector "
+                                   f"would fly {material} models on it); give --material {named} with models of that "
+                                   "fin, or a device of that material")
+
+
 #: what `closed-loop` writes into OUT (a second run into the same OUT is refused)
 RUN_FILES = ("cycles.csv", "summary.json", "trajectory.png", "losses.png", "device_cycles.csv", "device.mcap")
 
@@ -162,7 +246,7 @@ RUN_FILES = ("cycles.csv", "summary.json", "trajectory.png", "losses.png", "devi
 @click.option("--models", default="analytic", show_default=True, help=f"the selector's models: {_MODELS_HELP}")
 @click.option("--mission", default="speed:0.25", show_default=True,
               help="'speed:V' or 'position:T:X,T:X,...' (piecewise linear)")
-@click.option("--cycles", type=int, default=200, show_default=True)
+@click.option("--cycles", type=click.IntRange(min=1), default=200, show_default=True)
 @click.option("--weights", default="0.8,0,0.2", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="closed_loop_out", show_default=True)
@@ -182,6 +266,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
     from analysis.closed_loop.plots import plot_run
     from analysis.inverse.risk import NoFeasibleGait
 
+    _refuse_data_directory(out_dir, "closed-loop")
     held = [name for name in RUN_FILES if (Path(out_dir) / name).exists()]
     if held:
         raise click.ClickException(f"{out_dir} already holds a closed-loop run ({', '.join(held)}); give another "
@@ -189,9 +274,11 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
 
     if (plant_models is None) == (device is None):
         raise click.UsageError("give exactly one of --plant MODELS or --device URL")
+    if device is not None:
+        _check_device_material(device, material)
     m = _parse(Mission, mission)
     w = _parse(Weights, weights)
-    _, sel = _selector(models, material, family, algorithm, _parse(StepSizes, steps),  # type: ignore[arg-type]
+    _, sel, note = _selector(models, material, family, algorithm, _parse(StepSizes, steps),  # type: ignore[arg-type]
                        risk=_risk(risk, max_spread, max_power), threads=threads)
     from analysis.closed_loop.controller import ControllerGains
     from analysis.inverse.forward import reachable_thrust
@@ -209,7 +296,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         except (DeviceError, TransportError, OSError) as exc:
             raise click.ClickException(f"--device {device}: {exc}") from None
     else:
-        plant_model, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS,  # type: ignore
+        plant_model, _, _ = _selector(plant_models, material, family, algorithm, DEFAULT_STEPS,  # type: ignore
                                    threads=threads)
         plant = ModelPlant(plant_model, seed=seed)
     from tqdm import tqdm
@@ -243,7 +330,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         kept = f"; what it recorded is in {recorder.recorder.final}" if recorder is not None else ""
         raise click.ClickException(f"--device {device}: {exc}{kept}") from None
     except NoFeasibleGait as exc:
-        raise click.ClickException(str(exc)) from None
+        raise click.ClickException(f"{exc} ({note[len('note: '):]})" if note else str(exc)) from None
     finally:
         if device is not None:
             plant.close()  # type: ignore[union-attr]
@@ -266,20 +353,24 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
         click.echo(f"{k:32s} {v:.4f}")
     extra = (", device_cycles.csv" if device is not None else "") + (", device.mcap" if recorder is not None else "")
     click.echo(f"wrote {out}/cycles.csv, summary.json, trajectory.png, losses.png{extra}")
+    if note:
+        click.echo(note, err=True)
 
 
 @click.command()
 @click.argument("models")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
               help="results directory (results.jsonl is appended to; rerun to resume)")
-@click.option("--jobs", type=int, default=0, help="worker processes (0: all cores)")
+@click.option("--jobs", type=click.IntRange(min=0), default=0, help="worker processes (0: all cores)")
 @click.option("--materials", default="rigid,pdms-1-10,pdms-1-20", show_default=True)
 @click.option("--sets", "request_sets", default="random,normal", show_default=True)
 @click.option("--family", default="dnn", show_default=True)
 @click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gps", show_default=True)
 @click.option("--seed", type=int, default=2025, show_default=True)
-@click.option("--chunk", type=int, default=33, show_default=True, help="weight combinations per work unit")
-@click.option("--limit", type=int, default=None, help="stop after this many new chunks (a partial run)")
+@click.option("--chunk", type=click.IntRange(min=1), default=33, show_default=True,
+              help="weight combinations per work unit")
+@click.option("--limit", type=click.IntRange(min=1), default=None,
+              help="stop after this many new chunks (a partial run)")
 @click.option("--no-plots", is_flag=True)
 @click.option("--risk", "risk", type=float, default=0.0, show_default=True, help="kappa (see `finbench inverse`)")
 @click.option("--max-spread", type=float, default=None, help="exclude gaits whose thrust sigma exceeds this (N)")
@@ -290,15 +381,19 @@ def sweep(models: str, out_dir: str, jobs: int, materials: str, request_sets: st
     """The paper's weight sweep: 231 weights x 1000 requests x materials x request sets, resumable."""
     import os
 
-    from analysis.sweep import SweepError, SweepSpec, headline, run_sweep
+    from analysis.sweep import SweepError, SweepSpec, check_models, headline, run_sweep
 
+    _refuse_data_directory(out_dir, "sweep")
     spec = SweepSpec(models, family, tuple(materials.split(",")), tuple(request_sets.split(",")), algorithm,
                      seed=seed, chunk_weights=chunk, risk=_risk(risk, max_spread, max_power))
     t0 = time.perf_counter()
     try:
+        notes = check_models(spec)
         rows = run_sweep(spec, out_dir, jobs or os.cpu_count() or 1, limit)
     except SweepError as exc:
         raise click.ClickException(str(exc)) from None
+    for note in notes:
+        click.echo(note, err=True)
     click.echo(f"{len(rows)} weight rows in {out_dir}/results.jsonl ({time.perf_counter() - t0:.1f} s this run)")
     for name, h in headline(rows).items():
         click.echo(f"{name:22s} (0.8,0,0.2) vs (1,0,0): thrust loss +{h['thrust_loss_added_n']:.3f} N, "

@@ -16,7 +16,7 @@ import numpy as np
 from analysis.fom import figure_of_merit, tip_speed
 from analysis.inverse.forward import ForwardModel, load_forward_model
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes
-from analysis.inverse.risk import Risk
+from analysis.inverse.risk import NoIntervals, Risk, check_intervals
 from analysis.inverse.search import SearchConfig, Selector
 from analysis.inverse.threads import decision_threads
 from domain.materials import MATERIALS
@@ -77,6 +77,10 @@ class SweepSpec:
     steps: StepSizes = DEFAULT_STEPS
     config: SearchConfig = field(default_factory=SearchConfig)
     risk: Risk = field(default_factory=Risk)
+
+    def __post_init__(self) -> None:
+        if self.chunk_weights < 1:
+            raise ValueError(f"--chunk must be at least 1 weight combination per work unit, got {self.chunk_weights}")
 
     def digest(self) -> str:
         """Short hash of every setting (neutral risk settings leave it as it was before they existed)."""
@@ -171,9 +175,11 @@ class SweepError(ValueError):
     """A sweep that cannot start (an unknown material, a model missing or unusable); one line naming the fix."""
 
 
-def check_models(spec: SweepSpec) -> None:
+def check_models(spec: SweepSpec) -> list[str]:
     """Every material known and its forward model loadable (into this process's cache, which forked workers
-    inherit); SweepError listing every one that is not, with the fix."""
+    inherit); SweepError listing every one that is not, with the fix. SweepError too for --risk/--max-spread on a
+    model without prediction intervals (analysis.inverse.risk.check_intervals); returns the notes to print (a
+    power ceiling judged on the mean of such a model)."""
     unknown = [m for m in spec.materials if m not in MATERIALS]
     if unknown:
         raise SweepError(f"unknown material(s) {', '.join(unknown)} in --materials (known: {', '.join(MATERIALS)})")
@@ -194,6 +200,68 @@ def check_models(spec: SweepSpec) -> None:
         raise SweepError(f"no usable {spec.family} model for {', '.join(p for p, _ in problems)} in {spec.models} "
                          f"({problems[0][1]}); train them, or sweep only "
                          + (f"--materials {','.join(have)}" if have else "the materials that have one"))
+    notes = []
+    for material in spec.materials:
+        name = (f"analytic ({material})" if spec.models == "analytic"
+                else f"{spec.models} ({material}, {spec.family})")
+        try:
+            note = check_intervals(_MODELS[(spec.models, material, spec.family)], spec.risk, name)
+        except NoIntervals as exc:
+            raise SweepError(str(exc)) from None
+        if note:
+            notes.append(note)
+    return notes
+
+
+#: SweepSpec field -> the `finbench sweep` option that sets it (messages name the option)
+_OPTIONS = {"models": "MODELS", "family": "--family", "materials": "--materials", "request_sets": "--sets",
+            "algorithm": "--algorithm", "seed": "--seed", "chunk_weights": "--chunk", "risk.kappa": "--risk",
+            "risk.max_spread_n": "--max-spread", "risk.max_power_w": "--max-power"}
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _shown(value: Any) -> str:
+    """A setting as the command line gives it (a list comma-separated)."""
+    return ",".join(map(str, value)) if isinstance(value, list) else str(value)
+
+
+def spec_record(spec: SweepSpec) -> dict[str, Any]:
+    """What OUT/spec.json holds: the digest and every setting (as JSON reads them back)."""
+    return json.loads(json.dumps({"digest": spec.digest(), **asdict(spec)}))
+
+
+def check_resume(spec: SweepSpec, out: Path) -> None:
+    """Refuse (SweepError, one line) to run into an OUT that holds a sweep of other settings (its spec.json, or
+    results.jsonl lines of another digest): results of two settings would be mixed in one file and its spec.json
+    overwritten. Identical settings resume."""
+    path, new = out / "spec.json", spec_record(spec)
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            raise SweepError(f"{path} is not a readable sweep spec.json: {out} may hold something else; give a new "
+                             "--out (nothing was written)") from None
+        if isinstance(old, dict) and old.get("digest") == new["digest"]:
+            return
+        a, b = _flat(old) if isinstance(old, dict) else {}, _flat(new)
+        diff = [f"{_OPTIONS.get(k, k)} {_shown(a.get(k, '(unset)'))} -> {_shown(b.get(k))}" for k in b
+                if k != "digest" and a.get(k) != b.get(k)]
+        raise SweepError(f"{out} holds a sweep with other settings ({'; '.join(diff) or 'digest ' + str(old)}): "
+                         "resuming it would mix their results; give a new --out, or the same settings to resume "
+                         "(nothing was written)")
+    others = {key.split("/", 1)[0] for key in read_results(out / "results.jsonl")} - {new["digest"]}
+    if others:
+        raise SweepError(f"{out}/results.jsonl holds results of other sweep settings (digest "
+                         f"{', '.join(sorted(others))}) and no spec.json: give a new --out (nothing was written)")
 
 
 def run_sweep(spec: SweepSpec, out_dir: Path | str, jobs: int = 1, limit: int | None = None,
@@ -204,12 +272,14 @@ def run_sweep(spec: SweepSpec, out_dir: Path | str, jobs: int = 1, limit: int | 
     """
     check_models(spec)  # before any worker starts: a missing model is one line, not 42 failing chunks
     out = Path(out_dir)
+    check_resume(spec, out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "results.jsonl"
     (out / "spec.json").write_text(json.dumps({"digest": spec.digest(), **asdict(spec)}, indent=1))
     done = read_results(path)
     todo = [c for c in chunks(spec) if c.key(spec) not in done][:limit]
-    for entry in _execute(spec, todo, jobs, progress, len(chunks(spec)) - len(todo)):
+    finished = sum(c.key(spec) in done for c in chunks(spec))  # the bar counts these as done, not the skipped
+    for entry in _execute(spec, todo, jobs, progress, finished):
         _append(path, entry)
     return rows_for(spec, read_results(path))
 

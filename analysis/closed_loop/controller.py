@@ -22,6 +22,8 @@ class Mission:
             raise ValueError(f"mission kind must be 'speed' or 'position', got {self.kind!r}")
         if len(self.times_s) != len(self.values) or not self.times_s:
             raise ValueError("a mission needs as many times as values, at least one")
+        if not all(np.isfinite(v) for v in (*self.times_s, *self.values)):
+            raise ValueError(f"mission times and values must be finite numbers, got {self.times_s}, {self.values}")
         if any(b <= a for a, b in zip(self.times_s, self.times_s[1:], strict=False)):
             raise ValueError(f"mission times must increase, got {self.times_s}")
 
@@ -31,11 +33,17 @@ class Mission:
         kind, _, rest = text.partition(":")
         try:
             if ":" not in rest:
-                return cls(kind, (0.0,), (float(rest),))
-            knots = [tuple(float(v) for v in k.split(":")) for k in rest.split(",")]
-            return cls(kind, tuple(k[0] for k in knots), tuple(k[1] for k in knots))
-        except (ValueError, IndexError):
+                times, values = (0.0,), (float(rest),)
+            else:
+                knots = [tuple(float(v) for v in k.split(":")) for k in rest.split(",")]
+                if any(len(k) != 2 for k in knots):
+                    raise ValueError
+                times, values = tuple(k[0] for k in knots), tuple(k[1] for k in knots)
+        except ValueError:
             raise ValueError(f"mission must look like 'speed:0.2' or 'position:0:0,30:2', got {text!r}") from None
+        if not all(np.isfinite(v) for v in (*times, *values)):
+            raise ValueError(f"mission {text!r}: its times and values must be finite numbers")
+        return cls(kind, times, values)
 
     def reference(self, t_s: float) -> tuple[float, float]:
         """(value, slope) of the reference at t (held constant outside the knots)."""

@@ -106,6 +106,9 @@ class TorchForward:
         self.validity = getattr(loaded, "validity", None)
         if hasattr(loaded, "predict_sigma"):  # models with calibrated intervals (analysis.models: every family)
             self.predict_sigma = self._predict_sigma
+        #: whether its sigma means anything: a card trained without a calibration predicts sigma 0
+        #: (analysis.inverse.risk.has_intervals: --risk and --max-spread are refused on it)
+        self.has_intervals = hasattr(loaded, "predict_sigma") and bool(getattr(loaded, "calibrated", False))
         #: (thrust, power) sigma when it is the same for every gait (a single model: q90 / 1.645, or 0 without a
         #: calibration), None when it follows the gait (an ensemble's spread): the search then needs no model call
         #: to report it (analysis.inverse.risk.constant_sigma)

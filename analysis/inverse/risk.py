@@ -48,6 +48,37 @@ class Risk:
         return self.kappa == 0 and math.isinf(self.max_spread_n) and math.isinf(self.max_power_w)
 
 
+class NoIntervals(ValueError):
+    """Risk settings that need prediction intervals asked of a model that has none; the message names the fix."""
+
+
+def has_intervals(model: Any) -> bool:
+    """True when the model gives calibrated prediction intervals (a sigma that is not 0 by construction): False for
+    the analytic model and for a card trained without a calibration (analysis.models: `calibrated` False)."""
+    if isinstance(model, Guarded):
+        model = model.model
+    flag = getattr(model, "has_intervals", None)
+    return bool(flag) if flag is not None else hasattr(model, "predict_sigma")
+
+
+def check_intervals(model: Any, risk: Risk, name: str) -> str | None:
+    """Refuse (NoIntervals, one line) kappa > 0 or a spread limit on a model without intervals, where they would
+    change nothing; for a power ceiling on such a model, the note to print: it is judged on the mean power (sigma
+    0), not on the 90 % upper bound. None when there is nothing to say."""
+    if has_intervals(model):
+        return None
+    if risk.kappa > 0 or math.isfinite(risk.max_spread_n):
+        fix = ("the analytic stand-in has no sigma: give a MODELS directory trained with them"
+               if name.startswith("analytic")
+               else "retrain with `finbench train DATASET --calibration holdout` (or planes, random)")
+        raise NoIntervals(f"--risk/--max-spread need a model with prediction intervals; {name} has none ({fix}); "
+                          "or leave them out")
+    if math.isfinite(risk.max_power_w):
+        return (f"note: {name} has no prediction intervals: --max-power {risk.max_power_w:g} W is judged on the "
+                "predicted mean power, not on its 90 % upper bound")
+    return None
+
+
 def validity_of(model: Any) -> Any | None:
     """The model's validity domain (analysis.models: `.directions`, `.inside`, `.known`), None when it has none."""
     v = getattr(model, "validity", None)

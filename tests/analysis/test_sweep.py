@@ -67,3 +67,44 @@ def test_headline_compares_the_two_weightings(tmp_path):
     h = headline(rows)["rigid/normal"]
     assert h["power_saved_w"] > 0  # weighting power saves power ...
     assert h["thrust_loss_added_n"] > 0  # ... at the price of thrust accuracy
+
+
+def test_a_resume_with_other_settings_is_refused_and_changes_nothing(tmp_path):
+    from dataclasses import replace
+
+    from analysis.inverse.risk import Risk
+    from analysis.sweep import SweepError
+
+    out = tmp_path / "sw"
+    first = run_sweep(SPEC, out, limit=2, progress=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for other, named in ((replace(SPEC, seed=7), "--seed 2025 -> 7"),
+                         (replace(SPEC, chunk_weights=5), "--chunk 4 -> 5"),
+                         (replace(SPEC, materials=("rigid", "pdms-1-10")), "--materials rigid -> rigid,pdms-1-10"),
+                         (replace(SPEC, risk=Risk(max_power_w=2.0)), "--max-power inf -> 2.0")):
+        with pytest.raises(SweepError, match="holds a sweep with other settings") as err:
+            run_sweep(other, out, progress=False)
+        assert named in str(err.value) and "give a new --out" in str(err.value)
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # spec.json and results untouched
+    again = run_sweep(SPEC, out, progress=False)  # the same settings still resume
+    assert again[:len(first)] == first and len(again) == 15
+
+
+def test_results_of_other_settings_without_a_spec_are_refused(tmp_path):
+    from dataclasses import replace
+
+    from analysis.sweep import SweepError
+
+    out = tmp_path / "sw"
+    run_sweep(SPEC, out, limit=1, progress=False)
+    (out / "spec.json").unlink()
+    with pytest.raises(SweepError, match="other sweep settings"):
+        run_sweep(replace(SPEC, seed=7), out, progress=False)
+    assert not (out / "spec.json").exists()
+
+
+def test_a_chunk_of_no_weights_is_refused():
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="--chunk must be at least 1"):
+        replace(SPEC, chunk_weights=0)

@@ -45,3 +45,63 @@ def test_sweep_refuses_an_unknown_material_and_request_set(one_fin_models: Path)
     r = finbench("sweep", "models", "--out", "s", "--family", "linear", "--materials", "pdms-1-10", "--sets", "odd",
                  cwd=one_fin_models)
     assert r.returncode == 1 and "unknown request set(s) odd" in r.stderr and "Traceback" not in r.stderr
+
+
+def _sweep(*args: str):  # type: ignore[no-untyped-def]
+    from click.testing import CliRunner
+
+    from bench.cli import main
+
+    return CliRunner().invoke(main, ["sweep", *args])
+
+
+def _one_error(res) -> str:  # type: ignore[no-untyped-def]
+    assert res.exit_code != 0, res.output
+    assert "Traceback" not in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    errors = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
+    assert len(errors) == 1, res.output
+    return errors[0]
+
+
+@pytest.mark.parametrize("bad, says", [(["--chunk", "0"], "'--chunk': 0 is not in the range x>=1"),
+                                       (["--chunk", "-4"], "'--chunk': -4 is not in the range x>=1"),
+                                       (["--limit", "-1"], "'--limit': -1 is not in the range x>=1"),
+                                       (["--limit", "0"], "'--limit': 0 is not in the range x>=1"),
+                                       (["--jobs", "-2"], "'--jobs': -2 is not in the range x>=0")])
+def test_sweep_refuses_bad_counts_before_writing_anything(tmp_path: Path, bad: list[str], says: str) -> None:
+    line = _one_error(_sweep("analytic", "--out", str(tmp_path / "sw4"), "--materials", "rigid", "--sets", "normal",
+                             *bad))
+    assert says in line
+    assert not (tmp_path / "sw4").exists()
+
+
+@pytest.fixture(scope="module")
+def interval_models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from tests.analysis.inverse.interval_models import linear_models
+
+    return linear_models(tmp_path_factory.mktemp("interval_models"))
+
+
+@pytest.mark.parametrize("limit", [["--risk", "1"], ["--max-spread", "0.01"]])
+def test_sweep_refuses_risk_on_a_model_without_intervals(tmp_path: Path, interval_models: dict[str, Path],
+                                                         limit: list[str]) -> None:
+    m1 = interval_models["none"]
+    line = _one_error(_sweep(str(m1), "--out", str(tmp_path / "sw"), "--family", "linear", "--materials",
+                             "pdms-1-10", "--jobs", "1", *limit))
+    assert f"need a model with prediction intervals; {m1} (pdms-1-10, linear) has none" in line
+    assert not (tmp_path / "sw").exists()
+    line = _one_error(_sweep("analytic", "--out", str(tmp_path / "sw"), "--materials", "rigid", *limit))
+    assert "analytic (rigid) has none" in line and not (tmp_path / "sw").exists()
+
+
+def test_sweep_refuses_a_campaign_directory_as_out(tmp_path: Path) -> None:
+    from bench.journal import JOURNAL_NAME
+
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    (campaign / JOURNAL_NAME).write_text("")
+    for out in (campaign, campaign / "sweep"):
+        line = _one_error(_sweep("analytic", "--out", str(out), "--materials", "rigid", "--sets", "normal"))
+        assert f"the campaign directory {campaign}" in line and "nothing was written" in line
+    assert sorted(p.name for p in campaign.iterdir()) == [JOURNAL_NAME]

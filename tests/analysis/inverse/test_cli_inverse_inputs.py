@@ -1,0 +1,99 @@
+"""`finbench inverse` refuses, in one line with the fix and a non-zero exit, what it cannot honour: --risk and
+--max-spread on a model without prediction intervals (they would change nothing), a non-finite thrust request or
+current gait, and a current gait outside the gait box; --max-power on such a model is judged on the mean, and says
+so."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from bench.cli import main
+from tests.analysis.inverse.interval_models import linear_models
+
+CURRENT = "1.5,30,25,0"
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    return linear_models(tmp_path_factory.mktemp("interval_models"))
+
+
+def _inverse(models: str | Path, *args: str, current: str = CURRENT):  # type: ignore[no-untyped-def]
+    return CliRunner().invoke(main, ["inverse", str(models), "--current", current, *args])
+
+
+def _one_error(res) -> str:  # type: ignore[no-untyped-def]
+    assert res.exit_code != 0, res.output
+    assert "Traceback" not in res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    errors = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
+    assert len(errors) == 1, res.output
+    assert "RuntimeWarning" not in res.output
+    return errors[0]
+
+
+@pytest.mark.parametrize("limit", [["--risk", "2"], ["--max-spread", "0.01"], ["--risk", "2", "--max-spread", "0.01"]])
+def test_risk_and_max_spread_on_a_model_without_intervals_are_refused(models: dict[str, Path],
+                                                                     limit: list[str]) -> None:
+    res = _inverse(models["none"], "--family", "linear", "--target", "0.8", *limit)
+    line = _one_error(res)
+    assert "--risk/--max-spread need a model with prediction intervals" in line
+    assert f"{models['none']} (pdms-1-10, linear) has none" in line and "--calibration" in line
+    assert len(res.output.strip().splitlines()) == 1, res.output
+
+
+def test_risk_on_the_analytic_model_is_refused(models: dict[str, Path]) -> None:
+    line = _one_error(_inverse("analytic", "--target", "0.8", "--risk", "1"))
+    assert "need a model with prediction intervals; analytic (pdms-1-10) has none" in line
+
+
+def test_risk_on_a_model_with_intervals_still_chooses(models: dict[str, Path]) -> None:
+    res = _inverse(models["random"], "--family", "linear", "--target", "0.8", "--risk", "2", "--max-spread", "5",
+                   "--json")
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout.strip().splitlines()[-1])["risk"] == 2.0
+
+
+def test_max_power_on_a_model_without_intervals_is_judged_on_the_mean_and_says_so() -> None:
+    plain = _inverse("analytic", "--target", "0.8", "--json")
+    capped = _inverse("analytic", "--target", "0.8", "--max-power", "0.4", "--json")
+    assert plain.exit_code == 0 and capped.exit_code == 0, capped.output
+    p, c = (json.loads(r.stdout.strip().splitlines()[-1]) for r in (plain, capped))
+    assert p["predicted_power_w"] > 0.4 >= c["predicted_power_w"]  # the ceiling acts, on the mean power
+    assert "judged on the predicted mean power" in capped.stderr and "analytic (pdms-1-10)" in capped.stderr
+    line = _one_error(_inverse("analytic", "--target", "0.8", "--max-power", "0.0001"))
+    assert "no gait" in line and "judged on the predicted mean power" in line
+
+
+@pytest.mark.parametrize("target", ["nan", "inf", "-inf"])
+def test_a_non_finite_target_is_refused(target: str) -> None:
+    line = _one_error(_inverse("analytic", "--target", target))
+    assert "--target" in line and "finite" in line and "domain" not in line
+
+
+@pytest.mark.parametrize("current", ["nan,30,25,0", "1.5,nan,25,0", "1.5,30,inf,0", "1.5,30,25,-inf"])
+def test_a_non_finite_current_gait_is_refused(current: str) -> None:
+    line = _one_error(_inverse("analytic", "--target", "0.5", current=current))
+    assert "--current" in line and "finite" in line and "domain" not in line
+
+
+@pytest.mark.parametrize("current, what", [("9,300,25,0", "frequency 9 Hz"), ("1.5,300,25,0", "stroke 300 deg"),
+                                           ("1.5,30,-5,0", "pitch -5 deg"), ("1.5,30,25,90", "offset 90 deg"),
+                                           ("0.5,30,25,0", "frequency 0.5 Hz")])
+def test_a_current_gait_outside_the_gait_box_is_refused(current: str, what: str) -> None:
+    line = _one_error(_inverse("analytic", "--target", "0.5", current=current))
+    assert f"{what} in {current!r} is outside the gait box" in line and "frequency 0.75..2 Hz" in line
+
+
+def test_the_edges_of_the_gait_box_are_a_current_gait() -> None:
+    for current in ("0.75,0,0,-22.5", "2,55,55,45,1"):
+        assert _inverse("analytic", "--target", "0.5", current=current).exit_code == 0
+
+
+def test_zero_threads_are_refused() -> None:
+    res = _inverse("analytic", "--target", "0.5", "--threads", "0")
+    assert res.exit_code == 2 and "'--threads': 0 is not in the range x>=1" in res.output
