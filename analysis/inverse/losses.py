@@ -62,8 +62,9 @@ class StepSizes:
     direction_switch: float = 0.0
 
     def __post_init__(self) -> None:
-        if min(self.as_array()) <= 0 or self.direction_switch < 0:
-            raise ValueError(f"step sizes must be positive (direction_switch non-negative), got {self}")
+        steps = np.append(self.as_array(), self.direction_switch)
+        if not np.all(np.isfinite(steps)) or min(self.as_array()) <= 0 or self.direction_switch < 0:
+            raise ValueError(f"step sizes must be positive finite numbers (direction_switch non-negative), got {self}")
 
     @classmethod
     def parse(cls, text: str) -> StepSizes:
@@ -71,7 +72,11 @@ class StepSizes:
         parts = text.split(",")
         if len(parts) != 4:
             raise ValueError(f"step sizes must be four numbers SF,SSTROKE,SPITCH,SOFFSET, got {text!r}")
-        return cls(*(float(p) for p in parts))
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError(f"step sizes must be four numbers SF,SSTROKE,SPITCH,SOFFSET, got {text!r}") from None
+        return cls(*values)
 
     def as_array(self) -> np.ndarray:
         """(4,) array of the continuous kinematics' step sizes, gait-array column order."""

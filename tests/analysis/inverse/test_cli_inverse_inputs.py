@@ -97,3 +97,9 @@ def test_the_edges_of_the_gait_box_are_a_current_gait() -> None:
 def test_zero_threads_are_refused() -> None:
     res = _inverse("analytic", "--target", "0.5", "--threads", "0")
     assert res.exit_code == 2 and "'--threads': 0 is not in the range x>=1" in res.output
+
+
+@pytest.mark.parametrize("steps", ["nan,10,10,22.5", "0.25,inf,10,22.5", "0.25,10,10,-inf", "a,10,10,22.5"])
+def test_non_finite_step_sizes_are_refused(steps: str) -> None:
+    line = _one_error(_inverse("analytic", "--target", "0.5", "--steps", steps))
+    assert "step sizes must be" in line and "Traceback" not in line
