@@ -108,3 +108,17 @@ def test_a_chunk_of_no_weights_is_refused():
 
     with pytest.raises(ValueError, match="--chunk must be at least 1"):
         replace(SPEC, chunk_weights=0)
+
+
+def test_a_power_ceiling_on_a_model_without_intervals_is_noted_and_kappa_refused():
+    from dataclasses import replace
+
+    from analysis.inverse.risk import Risk
+    from analysis.sweep import SweepError, check_models
+
+    notes = check_models(replace(SPEC, risk=Risk(max_power_w=2.0)))
+    assert len(notes) == 1 and "analytic (rigid) has no prediction intervals" in notes[0]
+    assert "judged on the predicted mean power" in notes[0]
+    assert check_models(SPEC) == []
+    with pytest.raises(SweepError, match="need a model with prediction intervals; analytic \\(rigid\\) has none"):
+        check_models(replace(SPEC, risk=Risk(kappa=1.0)))
