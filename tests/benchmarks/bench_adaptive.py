@@ -576,7 +576,8 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
     lines = [begin, "", f"Measured by `python tests/benchmarks/bench_adaptive.py --family {args.family} --fins "
              f"{args.fins} --table {args.table} --write-docs` (up to {args.seeds} seeds, family `{args.family}`, "
              f"{args.eval} evaluation gaits; "
-             f"load average {os.getloadavg()[0]:.1f} on a shared 2-core machine). Medians over seeds; MAE on the "
+             f"a shared 2-core machine, load average {os.getloadavg()[0]:.1f} as this table was written; the seeds' "
+             "runs print their own). Medians over seeds; MAE on the "
              "evaluation set; `random reaches` is the gaits at which "
              "random's median curve first reaches adaptive's error at the budget (linear between curve points; the "
              "full table closes each curve). Tank time: bench.estimate with the default template's settings.", "",
@@ -599,7 +600,9 @@ def write_doc(s: dict, args: argparse.Namespace) -> None:
                   "twin_noise: the run-to-run noise from the table's twins, an upper bound, times sqrt(2 / pi))."]
     cpu = (f"; thread CPU time p95 {s['acquisition_cpu_p95_s']:.3f} s over {s['cpu_steps']} steps" if s["cpu_steps"]
            else " (the sequences were cached by an earlier run: its CPU times are in that run's table)")
-    lines += ["", f"Acquisition step (fit + integrated variance reduction over 864 candidates, one thread): p95 "
+    n_cands = sorted({f["n_table"] for f in s["fins"].values()})
+    lines += ["", f"Acquisition step (fit + integrated variance reduction over {' / '.join(map(str, n_cands))} "
+              "candidates, one thread): p95 "
               f"{s['acquisition_p95_s']:.3f} s wall, max {s['acquisition_max_s']:.3f} s over {s['steps']} steps "
               f"on the loaded machine{cpu}.", "",
               f"![learning curves, {args.family}, {args.table} table]({png_path(args.family, args.table).name})", "",
