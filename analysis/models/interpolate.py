@@ -47,8 +47,8 @@ def interpolate(models_dir: Path | str, family: str = "lstm", materials: tuple[s
                              f"train one with `finbench train DATASET --family {family}`")
     models = [ForwardModel.load(p) for p in cards]
     for m in models:
-        trained = m.validity.directions
-        untrained = [d for d in directions if m.validity.known and d not in trained]
+        trained = m.validity.directions  # a format-1 card: its dataset's directions
+        untrained = [d for d in directions if trained and d not in trained]
         if untrained:
             have = " and ".join(DIRECTION_NAMES.get(d, str(d)) for d in trained) or "no"
             want = " and ".join(DIRECTION_NAMES.get(d, str(d)) for d in untrained)

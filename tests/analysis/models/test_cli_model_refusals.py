@@ -34,8 +34,8 @@ def run(*args: str):
 
 def one_line_refusal(res) -> str:
     """The refusal's one line (asserts a non-zero exit, no traceback, exactly one error line)."""
-    assert res.exit_code not in (0, None) and res.exception is None or isinstance(res.exception, SystemExit), \
-        res.output
+    assert res.exit_code not in (0, None), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.output  # no traceback
     assert "Traceback" not in res.output
     lines = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
     assert len(lines) == 1, res.output
@@ -345,3 +345,6 @@ def test_a_format_1_card_without_validity_still_loads(small, tmp_path):
         warnings.simplefilter("ignore")
         fm = ForwardModel.load(card)
     assert not fm.validity.known and not fm.calibrated
+    line = one_line_refusal(run("interpolate", tmp_path / "m", "-f", "linear", "-o", tmp_path / "g.parquet",
+                                "--direction", "backward"))
+    assert "trained on forward gaits only" in line  # format 1: the card's dataset directions
