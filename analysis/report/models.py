@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.models.calibration import absence
 from analysis.report.grid import add_grid_fom, mask_grid, predict_slices, read_grid_slices, slice_points
 from analysis.report.inputs import ReportInputs
 from analysis.report.tables import evaluation_table
@@ -113,5 +114,5 @@ def parity_table(models: Path, family: str, materials: list[str], dataset: Path)
             "inside": model.validity.inside(x),
         }))
         notes.append(f"{m}/{model.name}: {model.validity.describe()}"
-                     + ("" if model.calibrated else "; no prediction intervals (retrain)"))
+                     + ("" if model.calibrated else "; no prediction intervals: " + "; ".join(absence(model.card))))
     return (pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()), notes
