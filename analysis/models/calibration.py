@@ -112,7 +112,9 @@ def fit_calibration(y: np.ndarray, mu: np.ndarray, spread: np.ndarray | None, in
         sc = np.sort(scores[:, k].astype(np.float32))
         per[name] = {
             "beta": float(beta[k]),
-            "q": {f"{lv:g}": conformal_quantile(sc, lv) for lv in CARD_LEVELS},
+            # informational levels too high for n scores are null, not Infinity (standard JSON for other tools);
+            # the 90 % level is the one read back (Calibration.from_card) and is finite by MIN_SCORES
+            "q": {f"{lv:g}": _json_number(conformal_quantile(sc, lv), lv) for lv in CARD_LEVELS},
             "scores_f32_b64": encode_f32(sc),
             # what the scores were made of (calibration gaits' order), so a different normalisation can be
             # studied from the card alone
@@ -122,6 +124,11 @@ def fit_calibration(y: np.ndarray, mu: np.ndarray, spread: np.ndarray | None, in
             per[name]["spreads_f32_b64"] = encode_f32(s[:, k])
     return {"version": 1, "method": method, "rule": "ceil(level (n + 1))-th smallest score", "gaits": int(len(y)),
             "level": LEVEL, **info, "targets": per}
+
+
+def _json_number(q: float, level: float) -> float | None:
+    """A quantile for the card: null where it is infinite at an informational level (not the 90 % one)."""
+    return q if np.isfinite(q) or abs(level - LEVEL) < 1e-12 else None
 
 
 @dataclass(frozen=True)

@@ -126,3 +126,19 @@ def test_cli_train_says_how_it_calibrates(dataset_dir, tmp_path):
     assert res.exit_code != 0 and "at most 0.5" in res.output and not (tmp_path / "r").exists()
     card = json.loads((tmp_path / "m" / "pdms-1-10" / "linear.json").read_text())
     assert card["calibration"]["split"] == "holdout" and card["training"]["cal_scheme"] == "holdout"
+
+
+def test_a_calibration_card_is_standard_json_when_a_level_needs_more_gaits_than_it_has() -> None:
+    """12 calibration gaits: the 90 % quantile exists (rank ceil(0.9 x 13) = 12 of 12), the 95 % one
+    does not (ceil(0.95 x 13) = 13 > 12); the card writes it as null, so strict JSON readers take the card, and the
+    loaded calibration is the same."""
+    import json
+
+    rng = np.random.default_rng(3)
+    y, mu = rng.normal(size=(12, 2)), rng.normal(size=(12, 2))
+    cal = fit_calibration(y, mu, np.abs(rng.normal(size=(12, 2))) + 0.1, {})
+    for t in cal["targets"].values():
+        assert t["q"]["0.95"] is None and np.isfinite(t["q"]["0.9"])
+    text = json.dumps({"calibration": cal}, allow_nan=False)  # raises on Infinity / NaN
+    loaded = Calibration.from_card(json.loads(text))
+    assert loaded is not None and np.isfinite(loaded.q90).all()
