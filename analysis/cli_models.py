@@ -121,7 +121,7 @@ def train(dataset: Path, material: tuple[str, ...], families: tuple[str, ...], m
     short = {}
     try:  # every material checked before any model is trained: a refusal leaves nothing behind
         for m in materials:
-            check_trainable(datas[m], resolved[m][1])
+            check_trainable(datas[m], resolved[m][1], resolved[m][0])
             short[m] = calibration_shortfall(datas[m], resolved[m][0], resolved[m][1])
     except TrainingDataError as exc:
         raise _fail(exc) from None

@@ -178,12 +178,15 @@ class TrainingDataError(ValueError):
     """A material whose gaits cannot give a model worth saving (too few for the split); the message says the fix."""
 
 
-def check_trainable(data: MaterialData, split: Split) -> None:
-    """TrainingDataError unless `split` holds at least one training, one validation and one test gait (early
-    stopping needs the validation gaits, the reported error the test gaits: without them the card's metrics are NaN).
-    With the default fractions (15 % test, 15 % validation) that takes 4 gaits outside the paper's holdout."""
+def check_trainable(data: MaterialData, split: Split, settings: TrainSettings | None = None) -> None:
+    """TrainingDataError unless `split` holds at least one training gait, and one validation and one test gait where
+    the settings ask for those parts (early stopping needs the validation gaits, the reported error the test gaits:
+    without them the card's metrics are NaN; a fraction of 0 asks for none). With the default fractions (15 % test,
+    15 % validation) that takes 4 gaits outside the paper's holdout."""
+    s = settings or TrainSettings()
     c = split.counts()
-    if min(c["train"], c["val"], c["test"]) >= 1:
+    parts = ["train"] + (["val"] if s.val_fraction > 0 else []) + (["test"] if s.test_fraction > 0 else [])
+    if min(c[p] for p in parts) >= 1:
         return
     pool = len(data.gaits) - c["holdout"]
     also = f", or pass --no-holdout to train on the {c['holdout']} holdout gait(s) too" if c["holdout"] else ""
@@ -382,7 +385,7 @@ def train(data: MaterialData, family: str, settings: TrainSettings | None = None
     """
     row = get_family(family)
     s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
-    check_trainable(data, split)
+    check_trainable(data, split, s)
     with torch_threads(s.threads):
         model, infos, dev = _fit(data, row, s, split, 0, progress)
         calibration = _with_fallback(_calibrate(model, data, row, s, split, 0, progress), fallback)
@@ -402,7 +405,7 @@ def train_ensemble(data: MaterialData, family: str, members: int = 5, settings: 
         raise ValueError(f"{family} is fitted in closed form: its members would be identical; ensembles take a "
                          f"trained (neural) family")
     s, split, fallback = resolve_calibration(data, (settings or TrainSettings()).resolved(family))
-    check_trainable(data, split)
+    check_trainable(data, split, s)
     with torch_threads(s.threads):
         ens, fits, dev = _fit(data, row, s, split, members, progress)
         calibration = _with_fallback(_calibrate(ens, data, row, s, split, members, progress), fallback)
