@@ -24,13 +24,20 @@ def to_message(frame: CapturedFrame) -> can.Message:
                        channel=0)
 
 
+#: the host's wait for a message's next segment. The protocol's 50 ms (pcan TIMEOUT_US) is the device's, whose
+#: clock runs with its bus; here the time is when the Notifier thread got to the frame, so a host thread descheduled
+#: for longer (a loaded 2-core CI machine) would drop an intact message as timed out. A segment really lost is caught
+#: without a clock (the next segment's index, or the next message's first segment: Reassembler "lost").
+HOST_SEGMENT_TIMEOUT_US = 2_000_000
+
+
 class NodeInbox:
     """Bytes re-framed from one node's reassembled messages, waiting for the link's reader."""
 
     def __init__(self) -> None:
         self.buffer = bytearray()
         self.cond = threading.Condition()
-        self.reassembler = pcan.Reassembler()
+        self.reassembler = pcan.Reassembler(timeout_us=HOST_SEGMENT_TIMEOUT_US)
 
 
 class CanBusMux(can.Listener):
