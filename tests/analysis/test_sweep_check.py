@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
+from tests.cli_refusal import one_error as _one_error
 
 
 def finbench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -53,15 +54,6 @@ def _sweep(*args: str):  # type: ignore[no-untyped-def]
     from bench.cli import main
 
     return CliRunner().invoke(main, ["sweep", *args])
-
-
-def _one_error(res) -> str:  # type: ignore[no-untyped-def]
-    assert res.exit_code != 0, res.output
-    assert "Traceback" not in res.output
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    errors = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
-    assert len(errors) == 1, res.output
-    return errors[0]
 
 
 @pytest.mark.parametrize("bad, says", [(["--chunk", "0"], "'--chunk': 0 is not in the range x>=1"),

@@ -11,6 +11,7 @@ from click.testing import CliRunner
 
 from bench.cli import main
 from tests.analysis.inverse.interval_models import linear_models
+from tests.cli_refusal import one_error as _one_error
 
 
 @pytest.fixture(scope="module")
@@ -20,15 +21,6 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def _fly(out: Path, *args: str, plant: tuple[str, ...] = ("--plant", "analytic")):  # type: ignore[no-untyped-def]
     return CliRunner().invoke(main, ["closed-loop", *plant, "--out", str(out), *args])
-
-
-def _one_error(res) -> str:  # type: ignore[no-untyped-def]
-    assert res.exit_code != 0, res.output
-    assert "Traceback" not in res.output
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    errors = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
-    assert len(errors) == 1, res.output
-    return errors[0]
 
 
 @pytest.mark.parametrize("cycles", ["0", "-3"])

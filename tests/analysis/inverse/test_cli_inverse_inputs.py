@@ -13,6 +13,7 @@ from click.testing import CliRunner
 
 from bench.cli import main
 from tests.analysis.inverse.interval_models import linear_models
+from tests.cli_refusal import one_error as _one_error
 
 CURRENT = "1.5,30,25,0"
 
@@ -24,16 +25,6 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def _inverse(models: str | Path, *args: str, current: str = CURRENT):  # type: ignore[no-untyped-def]
     return CliRunner().invoke(main, ["inverse", str(models), "--current", current, *args])
-
-
-def _one_error(res) -> str:  # type: ignore[no-untyped-def]
-    assert res.exit_code != 0, res.output
-    assert "Traceback" not in res.output
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    errors = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
-    assert len(errors) == 1, res.output
-    assert "RuntimeWarning" not in res.output
-    return errors[0]
 
 
 @pytest.mark.parametrize("limit", [["--risk", "2"], ["--max-spread", "0.01"], ["--risk", "2", "--max-spread", "0.01"]])

@@ -14,6 +14,7 @@ from click.testing import CliRunner
 from bench.cli import main
 from domain.gait import GAIT_COLUMNS
 from tests.analysis.synthetic_dataset import write_synthetic_dataset
+from tests.cli_refusal import one_error as one_line_refusal
 
 MATERIAL = "pdms-1-10"
 GRID = {"frequency_hz": (1.0, 1.5, 2.0), "stroke_amplitude_deg": (15.0, 32.5, 55.0),
@@ -30,16 +31,6 @@ def small_dataset(out: Path, n: int, seed: int = 1, grid: dict | None = None) ->
 
 def run(*args: str):
     return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_refusal(res) -> str:
-    """The refusal's one line (asserts a non-zero exit, no traceback, exactly one error line)."""
-    assert res.exit_code not in (0, None), res.output
-    assert res.exception is None or isinstance(res.exception, SystemExit), res.output  # no traceback
-    assert "Traceback" not in res.output
-    lines = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
-    assert len(lines) == 1, res.output
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
