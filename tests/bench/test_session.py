@@ -181,7 +181,9 @@ def test_runner_and_device_plant_raise_the_same_fault_type(tmp_path: Path) -> No
         runner.disconnect()
     assert list((tmp_path / "failed").glob(f"{step.gait_id}.attempt1.mcap"))  # the evidence is kept
 
-    with pytest.raises(DeviceFaulted, match="WATCHDOG_TRIP") as by_plant:
+    # the same watchdog fault either trips during a cycle (an EVENT) or, on a loaded machine whose first stall
+    # comes before the session is up, is found latched at connect (FAULT (WATCHDOG)); both are this DeviceFaulted
+    with pytest.raises(DeviceFaulted, match=r"WATCHDOG_TRIP|FAULT \(WATCHDOG\)") as by_plant:
         with DevicePlant.open(WATCHDOG_TRIP, watchdog_ms=250) as plant:  # stalls of 1 s trip 250 ms for sure
             for _ in range(100):
                 plant.run_cycle(np.array([2.0, 30.0, 20.0, 0.0, 0]))
