@@ -38,7 +38,8 @@ def _keep(ctx: click.Context, param: click.Parameter, value: str | None) -> tupl
 @click.argument("directories", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="new dataset directory")
 @click.option("--cycles", "keep", callback=_keep, help="steady cycles to keep, e.g. 4-8 (default: middle five)")
-@click.option("--bins", default=100, show_default=True, help="phase bins per cycle for time histories")
+@click.option("--bins", type=click.IntRange(min=1), default=100, show_default=True,
+              help="phase bins per cycle for time histories")
 @click.option("--workers", type=int, default=None, help="processes (default: one per 250 files, at most one per core)")
 @click.option("--recover", is_flag=True, help="read truncated recordings as far as they go (diagnosis only)")
 @click.option("--strict", is_flag=True, help="exit non-zero if any recording was skipped")

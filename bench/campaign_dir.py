@@ -312,6 +312,11 @@ def _resume(out_dir: Path, campaign_path: Path | None, device: str | None, yes: 
     state = jn.read(out_dir)
     h = state.header
     copy = out_dir / CAMPAIGN_COPY
+    if campaign_path is None and not copy.exists():  # the copy `finbench run` wrote of the campaign file
+        sha = f" (sha256 {h['campaign_sha256'][:12]})" if h.get("campaign_sha256") else ""
+        raise SetupError(f"{copy}: this campaign's copy of its campaign file is missing; restore it from the original "
+                         f"campaign TOML{sha} (or pass that file: --campaign FILE), or start a new campaign with "
+                         "`finbench run`")
     c = cp.load(campaign_path or copy)
     if c.source_sha256 != h["campaign_sha256"]:
         raise SetupError(f"{campaign_path or copy} differs from the campaign file this campaign started with "

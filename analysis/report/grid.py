@@ -136,11 +136,30 @@ def mask_grid(grid: pd.DataFrame, models: Path, family: str) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True) if parts else grid.assign(inside=np.zeros(0, bool))
 
 
+#: the columns of a `finbench interpolate` grid that the report reads
+GRID_COLUMNS = ("material", "family", "frequency_hz", "stroke_amplitude_deg", "pitch_amplitude_deg",
+                "stroke_pitch_offset_deg", "direction", "attainable", "thrust_n", "power_w")
+
+
+def check_grid_file(path: Path) -> None:
+    """ValueError (one line naming the file) unless `path` is a Parquet file with the grid's columns."""
+    import pyarrow.parquet as pq
+
+    try:
+        names = set(pq.read_schema(path).names)
+    except Exception as exc:  # pyarrow raises several kinds (ArrowInvalid, OSError) for a file that is not Parquet
+        raise ValueError(f"{path}: not a Parquet file ({type(exc).__name__}); --grid expects the GRID.parquet "
+                         "written by `finbench interpolate`") from None
+    missing = [c for c in GRID_COLUMNS if c not in names]
+    if missing:
+        raise ValueError(f"{path}: a Parquet file without the grid's columns {', '.join(missing)}; --grid expects "
+                         "the GRID.parquet written by `finbench interpolate`")
+
+
 def read_grid_slices(path: Path, materials: list[str], points: list[tuple[float, float]]) -> pd.DataFrame:
     """The slices of a `finbench interpolate` grid (forward gaits) at the given (frequency, offset) points."""
-    grid = pd.read_parquet(path, columns=["material", "family", "frequency_hz", "stroke_amplitude_deg",
-                                          "pitch_amplitude_deg", "stroke_pitch_offset_deg", "direction",
-                                          "attainable", "thrust_n", "power_w"])
+    check_grid_file(path)
+    grid = pd.read_parquet(path, columns=list(GRID_COLUMNS))
     keep = np.zeros(len(grid), bool)
     for f, o in points:
         keep |= np.isclose(grid.frequency_hz, f) & np.isclose(grid.stroke_pitch_offset_deg, o)

@@ -11,6 +11,7 @@ from analysis.dataset import read_meta, read_table
 from bench.cli import main
 from domain.checksum import sha256_of
 from tests.analysis.recording_factory import write_gait
+from tests.cli_refusal import one_error
 
 
 def _campaign(tmp_path):
@@ -79,3 +80,12 @@ def test_dataset_show_and_missing_columns(tmp_path):
     assert res.exit_code != 0 and "missing columns power_w" in res.output
     res = CliRunner().invoke(main, ["dataset", "show", str(tmp_path / "nothing")])
     assert res.exit_code != 0 and "not a dataset" in res.output
+
+
+def test_extract_refuses_bins_below_one(tmp_path):
+    d = _campaign(tmp_path)
+    for bins in ("0", "-3"):
+        out = tmp_path / f"ds{bins}"
+        res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--bins", bins, "--workers", "1"])
+        assert one_error(res) == f"Error: Invalid value for '--bins': {bins} is not in the range x>=1."
+        assert not out.exists()

@@ -20,6 +20,7 @@ from bench.lock import LOCK_NAME, CampaignLock, LockError
 from domain.checksum import sha256_of
 from domain.recording.reader import RecordingError, read_recording
 from tests.analysis.recording_factory import write_gait
+from tests.cli_refusal import one_error
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -128,6 +129,16 @@ def test_a_lock_held_by_another_process_refuses_resume_in_one_line(tmp_path: Pat
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_resume_without_the_campaign_copy_says_it_is_missing_and_the_fix(tmp_path: Path) -> None:
+    d = _campaign_dir(tmp_path)  # a journal and recordings, no DIR/campaign.toml (as if it was deleted)
+    before = {p.name: sha256_of(p) for p in d.iterdir()}
+    r = CliRunner().invoke(main, ["resume", str(d), "--yes"])
+    assert one_error(r) == (f"Error: {d / 'campaign.toml'}: this campaign's copy of its campaign file is missing; "
+                            "restore it from the original campaign TOML (or pass that file: --campaign FILE), or "
+                            "start a new campaign with `finbench run`")
+    assert {p.name: sha256_of(p) for p in d.iterdir()} == before
 
 
 def test_a_fin_sim_start_failure_is_its_own_message_and_leaves_nothing(tmp_path: Path) -> None:

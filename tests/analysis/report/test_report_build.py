@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -15,6 +16,7 @@ from analysis.models.artifacts import save_model
 from analysis.models.data import load_material
 from analysis.models.training import TrainSettings, train
 from analysis.report.inputs import load_inputs
+from tests.cli_refusal import one_error
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -98,3 +100,44 @@ def test_with_models(three_fin_dataset: Path, tmp_path: Path) -> None:
     assert "## Forward models" in md and "| quartic |" in md and "trained on this dataset" in md
     assert "## Contours (model)" in md and "forward model quartic" in md
     _local_only((out / "report.html").read_text(), out)
+
+
+@pytest.mark.parametrize(("option", "value", "why"), [
+    ("--r-tip", "-1", "-1: the stroke axis to fin tip distance must be a finite length > 0 m; give it in metres "
+                      "(the default is 0.18125)"),
+    ("--r-tip", "0", "0: the stroke axis"),
+    ("--r-tip", "nan", "nan: the stroke axis"),
+    ("--r-tip", "inf", "inf: the stroke axis"),
+    ("--frequency", "nan", "nan Hz is not a frequency a gait can have; give a finite value in 0.1..3 Hz (the "
+                           "device's SET_GAIT limits)"),
+    ("--frequency", "inf", "inf Hz is not a frequency"),
+    ("--frequency", "0", "0 Hz is not a frequency"),
+    ("--frequency", "5", "5 Hz is not a frequency"),
+    ("--offset", "nan", "nan deg is not a stroke-pitch offset a gait can have; give a finite value in -90..90 deg"),
+    ("--offset", "100", "100 deg is not a stroke-pitch offset"),
+])
+def test_refuses_a_bad_number_in_one_line(three_fin_dataset: Path, tmp_path: Path, option: str, value: str,
+                                          why: str) -> None:
+    out = tmp_path / "r"
+    res = CliRunner().invoke(report, [str(three_fin_dataset), option, value, "-o", str(out)])
+    assert one_error(res).startswith(f"Error: Invalid value for '{option}': {why}")
+    assert not out.exists()
+
+
+def test_refuses_a_grid_that_is_not_a_grid_in_one_line(three_fin_dataset: Path, tmp_path: Path) -> None:
+    models = tmp_path / "models"
+    data = load_material(three_fin_dataset, "pdms-1-10")
+    model, rep = train(data, "quartic", TrainSettings(seed=0), progress=False)
+    save_model(model, data, rep, models)
+    toml, other = tmp_path / "c.toml", tmp_path / "other.parquet"
+    toml.write_text('[campaign]\nmaterial = "rigid"\n')
+    pd.DataFrame({"thrust_n": [1.0]}).to_parquet(other)
+    expects = "--grid expects the GRID.parquet written by `finbench interpolate`"
+    for grid, why in ((toml, "not a Parquet file (ArrowInvalid)"),
+                      (other, "a Parquet file without the grid's columns material, family, frequency_hz")):
+        out = tmp_path / "r"
+        res = CliRunner().invoke(report, [str(three_fin_dataset), "--models", str(models), "--grid", str(grid),
+                                          "-o", str(out)])
+        line = one_error(res)
+        assert line.startswith(f"Error: {grid}: {why}") and line.endswith(expects), line
+        assert not out.exists()
