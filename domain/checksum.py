@@ -1,13 +1,16 @@
-"""The one file-checksum helper: SHA-256 of a file, and the check of a file against the checksum recorded for it.
+"""The one checksum helper: SHA-256 of a file or of a JSON document's content, and the check of a file against the
+checksum recorded for it.
 
 Recordings (the campaign journal), dataset tables (meta.json) and model weights (the card) all record a SHA-256 when
 written; every reader checks it with `verify_file` before use, so a changed byte on disk is a one-line error naming
-the file instead of a silently different value (docs/reliability.md, "Integrity").
+the file instead of a silently different value. A model card records `json_sha256` of its own content
+(docs/reliability.md, "Integrity").
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 
@@ -19,6 +22,14 @@ def sha256_of(path: str | Path) -> str:
     """Hex SHA-256 of a file."""
     with open(path, "rb") as fh:
         return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
+def json_sha256(value: object) -> str:
+    """Hex SHA-256 of a JSON value's canonical text (sorted keys, no spaces, ASCII escapes). Computed on the parsed
+    form, so a value and its written-then-parsed copy have the same digest whatever the file's indentation, key order
+    or number spelling (`1e-05` and `0.00001`); floats round-trip exactly through Python's `json`."""
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 def changed(path: str | Path, expected: str | None) -> str | None:

@@ -2,7 +2,9 @@
 
 Layout: MODELS/<material>/<name>.pt and MODELS/<material>/<name>.json, the name being the family (`dnn`) or, for an
 ensemble, `<family>-ens<N>` (`dnn-ens5`: analysis.models.ensemble). Card format 2 adds `name`, `ensemble`,
-`validity` and `calibration`; format 1 cards (without them) still load: validity unknown, no intervals.
+`validity` and `calibration`; format 1 cards (without them) still load: validity unknown, no intervals. Format 3
+adds `card_sha256`, the SHA-256 of the card's own content, checked on every read; cards of formats 1 and 2 (written
+before it) still load without that check.
 """
 
 from __future__ import annotations
@@ -18,16 +20,21 @@ import torch
 from analysis.models.base import TARGETS, ForwardNet
 from analysis.models.ensemble import ENSEMBLE_TAG, Ensemble, ensemble_name, parse_name
 from analysis.models.families import build, family_names
-from domain.checksum import changed, sha256_of
+from domain.checksum import changed, json_sha256, sha256_of
 from domain.gait import GAIT_COLUMNS
 
 if TYPE_CHECKING:  # not at run time: loading a model for prediction never imports the dataset reader
     from analysis.models.data import MaterialData
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 #: card versions this finbench reads: 1 (before validity and calibration) loads with validity 'unknown' and no
-#: prediction intervals (analysis.models.validity, analysis.models.predict)
-READS_VERSIONS = (1, 2)
+#: prediction intervals (analysis.models.validity, analysis.models.predict); 1 and 2 (before `card_sha256`) load
+#: without the check of the card's own content
+READS_VERSIONS = (1, 2, 3)
+#: the card's key holding the SHA-256 of its own content (domain.checksum.json_sha256 of the card without this key)
+CARD_CHECKSUM_KEY = "card_sha256"
+#: the first card format that always carries CARD_CHECKSUM_KEY (a format-3 card without one has been edited)
+CHECKSUMMED_SINCE = 3
 CARD_KIND = "finbench.forward_model"
 INPUT_SCHEMA: dict[str, Any] = {
     "version": 1,
@@ -144,6 +151,49 @@ def make_card(model: ForwardNet | Ensemble, data: MaterialData, report: dict[str
     }
 
 
+def seal_card(card: dict[str, Any]) -> dict[str, Any]:
+    """The card as it is written: its parsed-then-dumped JSON form (so floats, tuples and keys are what a reader
+    parses back) with `card_sha256` over that content. A `_path` (read_card's note of where a card was read) and an
+    earlier `card_sha256` are dropped, so a card read, changed and written again carries its new content's digest."""
+    body = json.loads(json.dumps({k: v for k, v in card.items() if k not in (CARD_CHECKSUM_KEY, "_path")}))
+    return {**body, CARD_CHECKSUM_KEY: json_sha256(body)}
+
+
+def write_card(card_path: Path | str, card: dict[str, Any]) -> Path:
+    """Write `card` at `card_path` atomically, sealed with the checksum of its content (seal_card): the one way a
+    card is written or rewritten in place. Returns the path."""
+    card_path = Path(card_path)
+    _atomic_write(card_path, (json.dumps(seal_card(card), indent=2) + "\n").encode())
+    return card_path
+
+
+def content_checked(card: dict[str, Any]) -> bool:
+    """Whether the card's content is covered by its `card_sha256` (checked by read_card); False for a card of format
+    1 or 2, written by an older finbench without one."""
+    return CARD_CHECKSUM_KEY in card
+
+
+def _retrain(card: dict[str, Any]) -> str:
+    """The `finbench train` command that writes this card's model again."""
+    family = card.get("family") if card.get("family") in family_names() else "FAMILY"
+    members = (card.get("ensemble") or {}).get("members") if isinstance(card.get("ensemble"), dict) else None
+    return f"finbench train DATASET -f {family}{f' --ensemble {members}' if members else ''} -o MODELS --force"
+
+
+def _content_problem(card: dict[str, Any]) -> str | None:
+    """What is wrong with the card's content against its `card_sha256`, or None when it matches (or the card is of a
+    format before the checksum and has none)."""
+    if CARD_CHECKSUM_KEY not in card:
+        if card.get("format_version") in READS_VERSIONS and card["format_version"] < CHECKSUMMED_SINCE:
+            return None
+        return f"no `{CARD_CHECKSUM_KEY}`, which format {card.get('format_version')} cards carry"
+    expected = card[CARD_CHECKSUM_KEY]
+    if not isinstance(expected, str) or len(expected) != 64:
+        return f"`{CARD_CHECKSUM_KEY}` {expected!r:.20} is not a SHA-256"
+    digest = json_sha256({k: v for k, v in card.items() if k != CARD_CHECKSUM_KEY})
+    return None if digest == expected else f"sha256 {digest[:12]}, recorded {expected[:12]}"
+
+
 def save_model(model: ForwardNet | Ensemble, data: MaterialData, report: dict[str, Any], models_dir: Path | str,
                overwrite: bool = False) -> Path:
     """Write the weights and the card (atomically, weights first); returns the card path."""
@@ -155,13 +205,12 @@ def save_model(model: ForwardNet | Ensemble, data: MaterialData, report: dict[st
     torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, tmp)
     digest = sha256_of(tmp)
     os.replace(tmp, weights)
-    card = make_card(model, data, report, weights.name, digest)
-    _atomic_write(card_path, (json.dumps(card, indent=2) + "\n").encode())
-    return card_path
+    return write_card(card_path, make_card(model, data, report, weights.name, digest))
 
 
 def read_card(path: Path | str) -> dict[str, Any]:
-    """The card at `path` (a .json card or its .pt weights), checked for kind and format version."""
+    """The card at `path` (a .json card or its .pt weights), checked for kind, format version, its content against
+    its `card_sha256` (format 3; older cards have none), family, weights name and the shape of its sections."""
     path = Path(path)
     card_path = path.with_suffix(".json") if path.suffix == ".pt" else path
     fix = "re-train it with `finbench train`"
@@ -176,6 +225,10 @@ def read_card(path: Path | str) -> dict[str, Any]:
     if card.get("format_version") not in READS_VERSIONS:
         raise ModelLoadError(f"{card_path}: model format version {card.get('format_version')!r}, this finbench "
                              f"({software_version()}) reads versions {', '.join(map(str, READS_VERSIONS))}; {fix}")
+    problem = _content_problem(card)
+    if problem is not None:
+        raise ModelLoadError(f"{card_path}: model card content changed since it was written ({problem}); retrain it "
+                             f"({_retrain(card)}) or restore the card from a backup")
     if card.get("family") not in family_names():
         raise ModelLoadError(f"{card_path}: unknown family {card.get('family')!r} (this finbench knows "
                              f"{', '.join(family_names())}); {fix}")
@@ -185,9 +238,7 @@ def read_card(path: Path | str) -> dict[str, Any]:
         raise ModelLoadError(f"{card_path}: its `weights` must name a file beside the card (got {weights!r}); {fix}")
     damage = card_damage(card)
     if damage:
-        members = (card.get("ensemble") or {}).get("members") if isinstance(card.get("ensemble"), dict) else None
-        again = f"finbench train DATASET -f {card['family']}{f' --ensemble {members}' if members else ''} -o MODELS"
-        raise ModelLoadError(f"{card_path}: model card is damaged: {damage}; retrain it ({again} --force)")
+        raise ModelLoadError(f"{card_path}: model card is damaged: {damage}; retrain it ({_retrain(card)})")
     card["_path"] = str(card_path)
     return card
 

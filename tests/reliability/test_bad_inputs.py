@@ -188,6 +188,8 @@ def _campaign_cases(tmp: Path) -> list[tuple[str, str, list[str], str | None]]:
 
 def _data_cases(tmp: Path) -> list[tuple[str, str, list[str], str | None]]:
     """Damaged or foreign inputs of the data commands, and output directories of another kind."""
+    from analysis.models.artifacts import seal_card
+
     cases: list[tuple[str, str, list[str], str | None]] = []
     for name, text in (("meta not JSON", b"{not json"), ("meta a list", b"[]"), ("meta not UTF-8", b'{"\xff": 1}')):
         ds = tmp / name.replace(" ", "_")
@@ -216,7 +218,7 @@ def _data_cases(tmp: Path) -> list[tuple[str, str, list[str], str | None]]:
         for card in models.glob("*/*.json"):
             d = json.loads(card.read_text())
             d["weights"] = weights
-            card.write_text(json.dumps(d))
+            card.write_text(json.dumps(seal_card(d)))  # its own checksum matching: the weights check is reached
         cases += [(name, "evaluate", ["evaluate", models.name, "ds", "-o", f"e_{models.name}"], f"e_{models.name}"),
                   (name, "verify", ["verify", models.name], None)]
     (tmp / "camp_bad_journal").mkdir()

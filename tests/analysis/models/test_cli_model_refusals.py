@@ -237,8 +237,10 @@ def test_older_cards_without_usable_calibration_name_the_real_reason(small, tmp_
     shutil.copytree(small["models"], tmp_path / "m")
     card = tmp_path / "m" / MATERIAL / "linear.json"
     d = json.loads(card.read_text())
-    d["calibration"] = None  # what a fallback with no fold wrote before
+    d["calibration"] = None  # what a fallback with no fold wrote before (format 2, no card checksum)
     d["training"]["cal_scheme"] = "planes"
+    d["format_version"] = 2
+    del d["card_sha256"]
     card.write_text(json.dumps(d))
     note = ForwardModel.load(card).notes[0]
     assert "too few gaits or trained levels for a calibration" in note and "--calibration none" not in note
@@ -260,6 +262,8 @@ def test_an_older_card_with_an_infinite_90_quantile_has_no_intervals(small, tmp_
     y = np.ones((5, 2))
     d["calibration"] = fit_calibration(y, y * 0.9, None, {"split": "random"})  # 5 scores: q90 infinite
     assert d["calibration"]["targets"]["thrust_n"]["q"]["0.9"] == np.inf
+    d["format_version"] = 2  # written before the card checksum
+    del d["card_sha256"]
     card.write_text(json.dumps(d))
     fm = ForwardModel.load(card)
     assert not fm.calibrated and "its calibration holds 5 gaits, a 90 % interval needs at least 9" in fm.notes[0]
@@ -297,7 +301,7 @@ def test_a_damaged_card_is_refused_everywhere_in_one_line(small, tmp_path, how):
     import json
     import shutil
 
-    from analysis.models.artifacts import ModelLoadError
+    from analysis.models.artifacts import ModelLoadError, seal_card
     from analysis.models.predict import ForwardModel
 
     models = tmp_path / "m"
@@ -305,7 +309,7 @@ def test_a_damaged_card_is_refused_everywhere_in_one_line(small, tmp_path, how):
     card = models / MATERIAL / "linear.json"
     d = json.loads(card.read_text())
     _edit(d, how)
-    card.write_text(json.dumps(d))
+    card.write_text(json.dumps(seal_card(d)))  # written so, its checksum matching (an edit is refused before that)
     with pytest.raises(ModelLoadError, match="linear.json: model card is damaged: .*retrain it \\(finbench train"):
         ForwardModel.load(card)
     for args in (["evaluate", models, small["ds"], "-o", tmp_path / "e", "-f", "linear"],
@@ -328,7 +332,7 @@ def test_a_format_1_card_without_validity_still_loads(small, tmp_path):
     shutil.copytree(small["models"], tmp_path / "m")
     card = tmp_path / "m" / MATERIAL / "linear.json"
     d = json.loads(card.read_text())
-    for key in ("name", "ensemble", "validity", "calibration"):
+    for key in ("name", "ensemble", "validity", "calibration", "card_sha256"):
         d.pop(key)
     d["format_version"] = 1
     card.write_text(json.dumps(d))

@@ -20,7 +20,7 @@ from analysis.inverse.check import random_cases
 from analysis.inverse.forward import TorchForward, load_forward_model
 from analysis.inverse.risk import constant_sigma
 from analysis.models import FAMILIES, REGISTRY, Family, UnknownFamilyError, build, family_names, get_family
-from analysis.models.artifacts import ModelLoadError, find_cards, read_card, save_model
+from analysis.models.artifacts import ModelLoadError, find_cards, read_card, save_model, seal_card
 from analysis.models.base import N_INPUTS, N_OUTPUTS, ForwardNet
 from analysis.models.data import MaterialData
 from analysis.models.neural import DenseFastPath
@@ -121,7 +121,7 @@ def test_a_card_of_an_unregistered_family_does_not_load(trained, tmp_path):
     card = bad / "pdms-1-10" / "dnn.json"
     d = json.loads(card.read_text())
     d["family"] = "gru"
-    card.write_text(json.dumps(d))
+    card.write_text(json.dumps(seal_card(d)))  # a card that matches its checksum (an edit alone is refused before)
     with pytest.raises(ModelLoadError, match="dnn.json: unknown family 'gru' \\(this finbench knows linear, "):
         read_card(card)
 

@@ -18,6 +18,7 @@ from analysis.models.artifacts import (
     load_model,
     model_paths,
     save_model,
+    seal_card,
 )
 
 
@@ -66,7 +67,7 @@ def test_wrong_input_schema_is_refused(trained, tmp_path):
     card = _copy_model(trained, "dnn", tmp_path)
     d = json.loads(card.read_text())
     d["input_schema"]["columns"] = d["input_schema"]["columns"][:4]  # a model without direction
-    card.write_text(json.dumps(d))
+    card.write_text(json.dumps(seal_card(d)))  # as if written so (an edited card is refused before: test_card_checksum)
     with pytest.raises(ModelLoadError, match="input schema .* differs"):
         load_model(card)
 
@@ -108,7 +109,7 @@ def test_weights_that_carry_code_are_refused_without_running_it(trained, tmp_pat
     import hashlib
 
     d["weights"]["sha256"] = hashlib.sha256(w.read_bytes()).hexdigest()  # even with a matching checksum
-    card.write_text(json.dumps(d))
+    card.write_text(json.dumps(seal_card(d)))  # and a card that matches its own
     with pytest.raises(ModelLoadError, match="weights do not load"):
         load_model(card)
     assert not marker.exists()

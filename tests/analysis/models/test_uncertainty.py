@@ -271,7 +271,7 @@ def test_a_format_1_card_loads_with_unknown_validity_and_no_intervals(trained, t
         shutil.copy(p, tmp_path / "pdms-1-10" / p.name)
     card = tmp_path / "pdms-1-10" / "dnn.json"
     d = json.loads(card.read_text())
-    for key in ("name", "ensemble", "validity", "calibration"):
+    for key in ("name", "ensemble", "validity", "calibration", "card_sha256"):
         d.pop(key)
     d["format_version"] = 1
     card.write_text(json.dumps(d))

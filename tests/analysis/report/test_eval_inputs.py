@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from analysis.models.artifacts import save_model
+from analysis.models.artifacts import save_model, seal_card
 from analysis.models.data import load_material
 from analysis.models.training import TrainSettings, train
 from analysis.report import eval_inputs
@@ -34,7 +34,7 @@ def test_a_stale_evaluation_is_not_reused(tmp_path: Path) -> None:
     assert evaluation_table(models, ds)["thrust_mae_n"].iloc[0] == 123.0  # matching inputs: reused
     d = json.loads(card.read_text())
     d["metrics"]["retrained"] = True  # a card written again (retrained with --force)
-    card.write_text(json.dumps(d))
+    card.write_text(json.dumps(seal_card(d)))
     assert "models changed since" in str(eval_inputs.stale_reason(models, ds))
     assert evaluation_table(models, ds)["thrust_mae_n"].iloc[0] != 123.0
     eval_inputs.write(models, eval_inputs.fingerprint(models, ds, ("linear",)))

@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from analysis.cli_report import report
-from analysis.models.artifacts import save_model
+from analysis.models.artifacts import save_model, seal_card
 from analysis.models.data import load_material
 from analysis.models.training import TrainSettings, train
 from analysis.report import figures
@@ -111,7 +111,7 @@ def test_parity_table_labels_the_calibration_gaits_apart(quartic_models: Path, t
     card_path = models / "rigid" / "quartic.json"
     card = json.loads(card_path.read_text())
     card["calibration"]["gait_ids"] = held[:3]
-    card_path.write_text(json.dumps(card))
+    card_path.write_text(json.dumps(seal_card(card)))  # as `train --calibration holdout` writes it
     table, _ = parity_table(models, "quartic", ["rigid"], three_fin_dataset)
     assert sorted(table[table.split == "calibration"].gait_id) == sorted(held[:3])
     assert (table.split == "holdout").sum() == len(held) - 3
