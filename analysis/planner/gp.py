@@ -114,6 +114,11 @@ class GP:
     def nugget(self) -> float:
         return self._parts(self.theta)[3]
 
+    @property
+    def prior_variance(self) -> float:
+        """The prior (signal) variance of a gait, standardised units."""
+        return self._parts(self.theta)[1]
+
     def predict(self, xs: np.ndarray, ds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance of the noise-free value at xs (physical units)."""
         ks = self.kernel(xs, ds, self.x, self.d)

@@ -1,6 +1,7 @@
 """The adaptive and random planners of bench.planner: a space-filling seed design, then the gait that most reduces
 the Gaussian-process surrogates' integrated posterior variance (thrust and power, standardised) over the attainable
-candidates; stopping on the gait budget, the estimated tank hours, or the estimated model error.
+gait space (a seeded uniform sample of Eq. 1's region in the candidates' box: the continuous space the inverse search
+works in, not only the table's points); stopping on the gait budget, the estimated tank hours, or the estimated model error.
 
 Every choice is a deterministic function of the campaign (seed, candidates), the measurements in order and the
 hyperparameters journaled with the previous decision (bench.planner: resume re-derives the same sequence).
@@ -16,6 +17,7 @@ import numpy as np
 
 from analysis.planner.gp import GP
 from analysis.planner.measure import measure
+from domain.attainable import attainable
 from bench.campaign import Campaign, GaitStep
 from bench.estimate import estimate
 from bench.planner import Decision, Stop, budget_gaits
@@ -24,7 +26,7 @@ OUTPUTS = ("thrust_n", "power_w")
 Z90 = 1.6448536269514722  #: the 90 % two-sided normal quantile
 REFIT_ALWAYS_BELOW = 50  #: hyperparameters are re-fitted at every step below this many measurements ...
 REFIT_EVERY = 5  #: ... and at every REFIT_EVERY-th step above (the posterior is updated at every step)
-MAX_INTEGRATION = 2048  #: integration points (a seeded subsample of the attainable candidates beyond this)
+MAX_INTEGRATION = 2048  #: integration points: as many as the candidates, at most this many
 MAX_SCORED = 8192  #: candidates scored by variance reduction (the highest posterior variance ones beyond this)
 
 
@@ -33,6 +35,26 @@ def gait_matrix(steps: list[GaitStep]) -> tuple[np.ndarray, np.ndarray]:
     g = np.array([[s.gait.frequency_hz, s.gait.stroke_amplitude_deg, s.gait.pitch_amplitude_deg,
                    s.gait.stroke_pitch_offset_deg] for s in steps], float)
     return g, np.array([int(s.gait.direction) for s in steps], int)
+
+
+def integration_points(g: np.ndarray, d: np.ndarray, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n gaits drawn uniformly from the attainable part (Eq. 1) of the box the candidate gaits g (frequency, stroke,
+    pitch, offset) span, normalised as the candidates, with the candidates' directions in turn; seeded (PCG64 of
+    [seed, 1]: the same points on resume). Empty if the box holds no attainable volume."""
+    lo, hi = g.min(0), g.max(0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    rng = np.random.Generator(np.random.PCG64([seed, 1]))
+    parts, found = [], 0
+    for _ in range(200):  # rejection sampling; Eq. 1 keeps about half of the paper's box
+        u = lo + rng.random((max(n, 1), 4)) * (hi - lo)
+        u = u[attainable(u[:, 0], u[:, 1], u[:, 2])]
+        parts.append(u)
+        found += len(u)
+        if found >= n:
+            break
+    pts = np.concatenate(parts)[:n] if found >= n else np.empty((0, 4))
+    dirs = np.unique(d)
+    return (pts - lo) / span, dirs[np.arange(len(pts)) % len(dirs)]
 
 
 class Surrogate:
@@ -47,12 +69,9 @@ class Surrogate:
         lo, hi = g.min(0), g.max(0)
         self.x = (g - lo) / np.where(hi > lo, hi - lo, 1.0)
         self.two = len(set(self.d.tolist())) > 1
-        attainable = np.array([s.gait.attainable for s in candidates], bool)
-        integ = np.flatnonzero(attainable) if attainable.any() else np.arange(len(candidates))
-        if len(integ) > MAX_INTEGRATION:
-            rng = np.random.Generator(np.random.PCG64(c.plan_seed))
-            integ = np.sort(rng.choice(integ, MAX_INTEGRATION, replace=False))
-        self.integ = integ
+        self.xi, self.di = integration_points(g, self.d, min(len(candidates), MAX_INTEGRATION), c.plan_seed)
+        if not len(self.xi):  # no attainable volume in the box (a degenerate table): its own gaits
+            self.xi, self.di = self.x, self.d
         self.pos = {s.gait_id: i for i, s in enumerate(candidates)}
         self.budget = budget_gaits(c, len(candidates))
         first = {s.gait.frequency_hz: s for s in reversed(candidates)}  # the estimate differs by frequency only
@@ -128,7 +147,7 @@ class Surrogate:
         for o, gp in gps.items():
             unit = o.split("_")[-1]
             out[f"loo_rmse_{o.split('_')[0]}_{unit}"] = float(np.sqrt(np.mean(gp.loo_residuals() ** 2)))
-            _, var = gp.predict(self.x[self.integ], self.d[self.integ])
+            _, var = gp.predict(self.xi, self.di)
             out[f"gp_sd_{o.split('_')[0]}_{unit}"] = float(np.sqrt(var.mean()))
         return out
 
@@ -218,7 +237,7 @@ class AdaptivePlanner(Surrogate):
 
     def acquisition(self, gps: dict[str, GP], avail: np.ndarray) -> np.ndarray:
         """Integrated variance reduction of each available candidate (standardised thrust + power)."""
-        xi, di = self.x[self.integ], self.d[self.integ]
+        xi, di = self.xi, self.di
         score = np.zeros(len(avail))
         for o, gp in gps.items():
             noise = self.noise(gp, o) / gp.sd ** 2
