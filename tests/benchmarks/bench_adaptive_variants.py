@@ -2,7 +2,7 @@
 variant's GP thrust and power MAE on the evaluation set at 1/8, 3/16 and 1/4 of the table, per fin and seed.
 
     python tests/benchmarks/bench_adaptive_variants.py --cache build/bench_adaptive [--fins pdms-1-20]
-                                                       [--seeds 0,1] [--variants baseline,table,thrust3,oracle]
+                                                       [--seeds 0,1] [--variants baseline,table,table+thrust3]
 
 The pools (the measured candidate table and evaluation set of each fin) come from bench_adaptive.py's --cache
 (`bench_adaptive.py --pool-only` measures them). Each variant is the shipped AdaptivePlanner with one change of its
@@ -18,7 +18,8 @@ compare with its table (docs/campaign.md, "What was tried for the thrust ratio")
 - `oracle`: integrated over the evaluation gaits themselves. Not a planner (no strategy may see the evaluation
   set): a bound on what any integrated-variance acquisition can gain on this metric.
 
-Figures are printed, never asserted.
+Changes combine with `+` (`table+thrust3`: the weighting on the table's integration set). Figures are printed,
+never asserted.
 """
 
 from __future__ import annotations
@@ -94,18 +95,19 @@ def sequence(variant: str, c: cp.Campaign, table: pd.DataFrame, evaluation: pd.D
     c = dataclasses.replace(c, plan_seed=seed, plan_budget_gaits=budget, plan_seed_gaits=24)
     steps = candidates(cp.plan(c))
     planner = Variant(c, steps)
-    if variant == "thrust3":
-        planner.weights = {"thrust_n": 3.0, "power_w": 1.0}
-    elif variant == "residual":
-        planner.residual = True
-    elif variant == "table":
-        keep = np.flatnonzero([s.gait.attainable for s in steps])
-        planner.points = (planner.x[keep], planner.d[keep])
-    elif variant == "oracle":
-        g = evaluation[GAIT + ["direction"]].to_numpy(np.float64)
-        planner.points = (normalise(planner, g[:, :4]), g[:, 4].astype(int))
-    elif variant != "baseline":
-        raise SystemExit(f"unknown variant {variant!r}")
+    for change in variant.split("+"):  # changes combine: table+thrust3
+        if change == "thrust3":
+            planner.weights = {"thrust_n": 3.0, "power_w": 1.0}
+        elif change == "residual":
+            planner.residual = True
+        elif change == "table":
+            keep = np.flatnonzero([s.gait.attainable for s in steps])
+            planner.points = (planner.x[keep], planner.d[keep])
+        elif change == "oracle":
+            g = evaluation[GAIT + ["direction"]].to_numpy(np.float64)
+            planner.points = (normalise(planner, g[:, :4]), g[:, 4].astype(int))
+        elif change != "baseline":
+            raise SystemExit(f"unknown variant {change!r}: baseline, table, thrust3, residual, oracle (joined by +)")
     values = table.to_dict("records")
     order = []
     while True:
@@ -129,7 +131,7 @@ def main() -> None:
     twins = args.table == "twins"
     table_part, eval_part = ba.parts(twins)
     grid = {k: list(v) for k, v in cp.PAPER_GRID.items()}
-    print(f"{'fin':10} {'variant':11} seed  n    thrust MAE N  power MAE W   (s)", flush=True)
+    print(f"{'fin':10} {'variant':15} seed  n    thrust MAE N  power MAE W   (s)", flush=True)
     for fin in args.fins.split(","):
         files = [args.cache / fin / part / "values.json" for part in (table_part, eval_part)]
         if not all(f.exists() for f in files):
@@ -144,7 +146,7 @@ def main() -> None:
                 order = sequence(variant, c, table, evaluation, budget, seed)
                 for n in (budget // 2, budget * 3 // 4, budget):
                     t, p = ba.gp_score(table.iloc[order[:n]], evaluation)
-                    print(f"{fin:10} {variant:11} {seed:4d} {n:4d}  {t:.5f}       {p:.5f}     "
+                    print(f"{fin:10} {variant:15} {seed:4d} {n:4d}  {t:.5f}       {p:.5f}     "
                           f"({time.perf_counter() - t0:.0f})", flush=True)
 
 
