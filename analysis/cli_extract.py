@@ -22,6 +22,9 @@ from analysis.dataset import (
 from analysis.extract import Settings
 from bench import __version__
 
+#: phase bins per cycle at most: a cycle of the slowest gait (0.1 Hz) at the fastest sampling (2 kHz) has 20,000
+#: samples, so more bins only interpolate; each bin is a row of histories.parquet per kept cycle (1e8 ran out of memory)
+MAX_BINS = 20_000
 REPEAT_ROWS = 20  #: repeated gaits listed by `dataset show` (the report has them all)
 
 
@@ -38,7 +41,7 @@ def _keep(ctx: click.Context, param: click.Parameter, value: str | None) -> tupl
 @click.argument("directories", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--out", required=True, type=click.Path(path_type=Path), help="new dataset directory")
 @click.option("--cycles", "keep", callback=_keep, help="steady cycles to keep, e.g. 4-8 (default: middle five)")
-@click.option("--bins", type=click.IntRange(min=1), default=100, show_default=True,
+@click.option("--bins", type=click.IntRange(min=1, max=MAX_BINS), default=100, show_default=True,
               help="phase bins per cycle for time histories")
 @click.option("--workers", type=int, default=None, help="processes (default: one per 250 files, at most one per core)")
 @click.option("--recover", is_flag=True, help="read truncated recordings as far as they go (diagnosis only)")

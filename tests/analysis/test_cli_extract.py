@@ -87,5 +87,13 @@ def test_extract_refuses_bins_below_one(tmp_path):
     for bins in ("0", "-3"):
         out = tmp_path / f"ds{bins}"
         res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--bins", bins, "--workers", "1"])
-        assert one_error(res) == f"Error: Invalid value for '--bins': {bins} is not in the range x>=1."
+        assert one_error(res) == f"Error: Invalid value for '--bins': {bins} is not in the range 1<=x<=20000."
         assert not out.exists()
+
+
+def test_extract_refuses_more_bins_than_a_cycle_can_have_samples(tmp_path):
+    d = _campaign(tmp_path)  # 1e8 bins per cycle: the process was killed for memory (exit 137), no message
+    out = tmp_path / "ds"
+    res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--bins", "20001", "--workers", "1"])
+    assert one_error(res) == "Error: Invalid value for '--bins': 20001 is not in the range 1<=x<=20000."
+    assert not out.exists()
