@@ -43,7 +43,8 @@ def _keep(ctx: click.Context, param: click.Parameter, value: str | None) -> tupl
 @click.option("--cycles", "keep", callback=_keep, help="steady cycles to keep, e.g. 4-8 (default: middle five)")
 @click.option("--bins", type=click.IntRange(min=1, max=MAX_BINS), default=100, show_default=True,
               help="phase bins per cycle for time histories")
-@click.option("--workers", type=int, default=None, help="processes (default: one per 250 files, at most one per core)")
+@click.option("--workers", type=click.IntRange(min=0), default=None,
+              help="processes (default or 0: one per 250 files, at most one per core)")
 @click.option("--recover", is_flag=True, help="read truncated recordings as far as they go (diagnosis only)")
 @click.option("--strict", is_flag=True, help="exit non-zero if any recording was skipped")
 def extract(directories: tuple[Path, ...], out: Path, keep: tuple[int, int] | None, bins: int,

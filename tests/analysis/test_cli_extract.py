@@ -97,3 +97,11 @@ def test_extract_refuses_more_bins_than_a_cycle_can_have_samples(tmp_path):
     res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--bins", "20001", "--workers", "1"])
     assert one_error(res) == "Error: Invalid value for '--bins': 20001 is not in the range 1<=x<=20000."
     assert not out.exists()
+
+
+def test_extract_refuses_negative_workers(tmp_path):
+    d = _campaign(tmp_path)  # was ProcessPoolExecutor's traceback (max_workers must be greater than 0)
+    out = tmp_path / "ds"
+    res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--workers", "-3"])
+    assert one_error(res) == "Error: Invalid value for '--workers': -3 is not in the range x>=0."
+    assert not out.exists()
