@@ -15,6 +15,7 @@ compare with its table (docs/campaign.md, "What was tried for the thrust ratio")
 - `thrust3`: thrust's variance reduction weighted 3x;
 - `residual`: integration points weighted by the kernel-smoothed squared leave-one-out residual (where the
   surrogate is wrong, not only where it is unsure);
+- `seed16`: a seed design of 16 gaits instead of 24;
 - `oracle`: integrated over the evaluation gaits themselves. Not a planner (no strategy may see the evaluation
   set): a bound on what any integrated-variance acquisition can gain on this metric.
 
@@ -92,7 +93,8 @@ def sequence(variant: str, c: cp.Campaign, table: pd.DataFrame, evaluation: pd.D
 
     from bench.planner import Decision, candidates
 
-    c = dataclasses.replace(c, plan_seed=seed, plan_budget_gaits=budget, plan_seed_gaits=24)
+    seed_gaits = 16 if "seed16" in variant.split("+") else 24
+    c = dataclasses.replace(c, plan_seed=seed, plan_budget_gaits=budget, plan_seed_gaits=seed_gaits)
     steps = candidates(cp.plan(c))
     planner = Variant(c, steps)
     for change in variant.split("+"):  # changes combine: table+thrust3
@@ -106,8 +108,9 @@ def sequence(variant: str, c: cp.Campaign, table: pd.DataFrame, evaluation: pd.D
         elif change == "oracle":
             g = evaluation[GAIT + ["direction"]].to_numpy(np.float64)
             planner.points = (normalise(planner, g[:, :4]), g[:, 4].astype(int))
-        elif change != "baseline":
-            raise SystemExit(f"unknown variant {change!r}: baseline, table, thrust3, residual, oracle (joined by +)")
+        elif change not in ("baseline", "seed16"):
+            raise SystemExit(f"unknown variant {change!r}: baseline, table, thrust3, residual, oracle, seed16 "
+                             "(joined by +)")
     values = table.to_dict("records")
     order = []
     while True:
