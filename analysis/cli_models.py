@@ -48,7 +48,8 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
               help=f"{' | '.join(family_names())} | all (comma-separated list allowed).")
 @click.option("-o", "--out", "models_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="MODELS directory (MATERIAL/FAMILY.pt + .json are written there).")
-@click.option("--seed", default=0, show_default=True, help="Training seed (same seed, same weights).")
+@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=0, show_default=True,
+              help="Training seed (same seed, same weights).")
 @click.option("--max-epochs", type=click.IntRange(min=1), default=None, help="Cap on epochs (default: per family).")
 @click.option("--patience", type=click.IntRange(min=0), default=150, show_default=True,
               help="Early-stopping patience in epochs.")

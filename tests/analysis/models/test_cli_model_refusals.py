@@ -86,6 +86,15 @@ def test_train_refuses_out_of_range_numbers(small, tmp_path, args):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("seed", ["99999999999999999999", "-1"])
+def test_train_refuses_a_seed_out_of_range(tmp_path, seed):
+    ds = small_dataset(tmp_path / "ds", 60)  # 1e20 was torch's traceback (Overflow when unpacking long long)
+    out = tmp_path / "m"
+    line = one_line_refusal(run("train", ds, "-f", "linear", "-o", out, "-q", "--seed", seed))
+    assert line == f"Error: Invalid value for '--seed': {seed} is not in the range 0<=x<=9223372036854775807."
+    assert not out.exists()
+
+
 def test_evaluate_refuses_zero_threads(small, tmp_path):
     res = run("evaluate", small["models"], small["ds"], "-o", tmp_path / "e", "--threads", "0")
     assert res.exit_code == 2 and "is not in the range x>=1" in res.output and "set_num_threads" not in res.output
