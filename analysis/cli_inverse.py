@@ -366,7 +366,7 @@ def closed_loop(plant_models: str | None, device: str | None, models: str, missi
 @click.option("--sets", "request_sets", default="random,normal", show_default=True)
 @click.option("--family", default="dnn", show_default=True)
 @click.option("--algorithm", type=click.Choice(ALGORITHMS), default="gps", show_default=True)
-@click.option("--seed", type=int, default=2025, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=2025, show_default=True)
 @click.option("--chunk", type=click.IntRange(min=1), default=33, show_default=True,
               help="weight combinations per work unit")
 @click.option("--limit", type=click.IntRange(min=1), default=None,

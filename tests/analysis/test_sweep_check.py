@@ -60,7 +60,9 @@ def _sweep(*args: str):  # type: ignore[no-untyped-def]
                                        (["--chunk", "-4"], "'--chunk': -4 is not in the range x>=1"),
                                        (["--limit", "-1"], "'--limit': -1 is not in the range x>=1"),
                                        (["--limit", "0"], "'--limit': 0 is not in the range x>=1"),
-                                       (["--jobs", "-2"], "'--jobs': -2 is not in the range x>=0")])
+                                       (["--jobs", "-2"], "'--jobs': -2 is not in the range x>=0"),
+                                       # was numpy's traceback (expected non-negative integer), spec.json written
+                                       (["--seed", "-1"], "'--seed': -1 is not in the range x>=0")])
 def test_sweep_refuses_bad_counts_before_writing_anything(tmp_path: Path, bad: list[str], says: str) -> None:
     line = _one_error(_sweep("analytic", "--out", str(tmp_path / "sw4"), "--materials", "rigid", "--sets", "normal",
                              *bad))
