@@ -248,7 +248,7 @@ RUN_FILES = ("cycles.csv", "summary.json", "trajectory.png", "losses.png", "devi
               help="'speed:V' or 'position:T:X,T:X,...' (piecewise linear)")
 @click.option("--cycles", type=click.IntRange(min=1), default=200, show_default=True)
 @click.option("--weights", default="0.8,0,0.2", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), default="closed_loop_out", show_default=True)
 @click.option("--record/--no-record", default=True, show_default=True,
               help="with --device: record the link into OUT/device.mcap (replay it with --device replay://...)")

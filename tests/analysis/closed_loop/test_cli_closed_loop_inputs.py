@@ -38,6 +38,11 @@ def test_a_non_finite_mission_is_refused(tmp_path: Path, mission: str) -> None:
     assert not (tmp_path / "run").exists()
 
 
+def test_a_negative_seed_is_refused(tmp_path: Path) -> None:
+    line = _one_error(_fly(tmp_path / "run", "--seed", "-1", "--cycles", "3"))  # was numpy's traceback
+    assert line == "Error: Invalid value for '--seed': -1 is not in the range x>=0." and not (tmp_path / "run").exists()
+
+
 def test_zero_threads_are_refused(tmp_path: Path) -> None:
     line = _one_error(_fly(tmp_path / "run", "--threads", "0"))
     assert "'--threads': 0 is not in the range x>=1" in line and not (tmp_path / "run").exists()
