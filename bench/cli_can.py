@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -98,8 +97,8 @@ def _export(recording: Path, out: Path) -> None:
     except RecordingError as exc:
         raise click.ClickException(str(exc).splitlines()[0]) from None
     if not frames:
-        click.echo(f"{recording}: no CAN frames recorded (was it made over can://?)", err=True)
-        sys.exit(2)
+        raise click.ClickException(f"{recording}: no CAN frames recorded (it was not made over can://); export a "
+                                   "recording made with a can:// device (nothing was written)")
     try:
         n = write_frames(frames, out)
     except OSError as exc:

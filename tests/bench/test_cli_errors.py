@@ -79,6 +79,22 @@ def test_can_export_refuses_a_missing_folder_and_a_bad_path_is_one_line(tmp_path
     assert "cannot write afile/x.asc" in line
 
 
+def test_can_export_of_a_recording_without_can_frames_is_one_error_line(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from bench.cli import main
+    from tests.cli_refusal import one_error
+
+    recording = tmp_path / "serial.mcap"
+    with open(recording, "wb") as fh:
+        write_capture(fh, [])
+    out, dbc = tmp_path / "x.blf", tmp_path / "x.dbc"  # was a bare line without `Error:`, exit 2
+    line = one_error(CliRunner().invoke(main, ["can-export", str(recording), "-o", str(out), "--dbc", str(dbc)]))
+    assert line == (f"Error: {recording}: no CAN frames recorded (it was not made over can://); export a recording "
+                    "made with a can:// device (nothing was written)")
+    assert not out.exists() and not dbc.exists()
+
+
 @pytest.mark.usefixtures("fin_sim")
 def test_run_without_yes_on_a_non_interactive_stdin_says_add_yes(tmp_path: Path) -> None:
     (tmp_path / "c.toml").write_text(SMALL)
