@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from analysis.cli_models import _family
 from protocol.messages import LIMITS
 
 
@@ -37,7 +38,7 @@ def _r_tip(ctx: click.Context, param: click.Parameter, value: float | None) -> f
 @click.argument("dataset", type=click.Path(path_type=Path))
 @click.option("--models", "models_dir", type=click.Path(path_type=Path), default=None,
               help="MODELS directory (finbench train): adds the forward-model table and model contours.")
-@click.option("--family", default="lstm", show_default=True,
+@click.option("--family", default="lstm", show_default=True, callback=_family,
               help="Which model family draws the dense contours (with --models); falls back to any family present.")
 @click.option("--grid", "grid_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="A `finbench interpolate` GRID.parquet to contour instead of predicting the slices.")

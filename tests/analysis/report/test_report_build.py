@@ -124,6 +124,15 @@ def test_refuses_a_bad_number_in_one_line(three_fin_dataset: Path, tmp_path: Pat
     assert not out.exists()
 
 
+def test_refuses_an_unknown_family_in_one_line(three_fin_dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "r"  # a mistyped family was built from another family, exit 0 (evaluate/interpolate refuse it)
+    res = CliRunner().invoke(report, [str(three_fin_dataset), "--models", str(tmp_path), "--family", "lstn",
+                                      "-o", str(out)])
+    assert one_error(res) == ("Error: Invalid value for '--family': unknown model family 'lstn'; known families: "
+                              "linear, quartic, mlp, cnn, dnn, lstm")
+    assert not out.exists()
+
+
 def test_refuses_a_grid_that_is_not_a_grid_in_one_line(three_fin_dataset: Path, tmp_path: Path) -> None:
     models = tmp_path / "models"
     data = load_material(three_fin_dataset, "pdms-1-10")
