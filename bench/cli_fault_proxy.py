@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import pty
 import signal
@@ -49,6 +50,10 @@ def fault_proxy(device: str, host: str, ber: float | None, drop: float | None, d
     from bench.transport import open_link
     from bench.transport.faults import FaultLink
 
+    if not (math.isfinite(seconds) and seconds >= 0):  # before the device opens: -1 and nan ran until Ctrl-C
+        click.echo(f"finbench fault-proxy: bad --seconds {seconds:g} (a finite number of seconds >= 0; 0: until "
+                   "Ctrl-C)", err=True)
+        sys.exit(2)
     try:
         spec = parse_fault_options(_options(ber=ber, drop=drop, dup=dup, stall_every=stall_every,
                                             stall_ms=stall_ms, fault_dir=fault_dir), "fault-proxy", seed)

@@ -65,3 +65,16 @@ def test_fault_proxy_forwards_sim_with_faults(fin_sim: object) -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+@pytest.mark.parametrize("seconds", ["-1", "nan", "inf"])
+def test_fault_proxy_refuses_bad_seconds_before_it_opens_the_device(seconds: str) -> None:
+    from click.testing import CliRunner
+
+    from bench.cli import main
+
+    # a device that cannot open: the refusal must come first (-1 and nan forwarded until Ctrl-C)
+    res = CliRunner().invoke(main, ["fault-proxy", "sim://nofin", "--seconds", seconds])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert res.output.splitlines() == [f"finbench fault-proxy: bad --seconds {seconds} (a finite number of seconds "
+                                       ">= 0; 0: until Ctrl-C)"]
