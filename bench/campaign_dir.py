@@ -92,9 +92,12 @@ def refuse_board(line: str) -> SetupError:
 
 def check_material(c: cp.Campaign, device: DeviceUrl) -> None:
     if device.scheme == "sim":
-        from bench.transport.sim import sim_material
+        from bench.transport.sim import sim_material, sim_materials
 
         material = sim_material(device)
+        if material not in sim_materials():  # sim:// and sim://nofin: name the URL's mistake, not a mismatch
+            raise SetupError(f"unknown material '{material}' in {device} (valid: {', '.join(sim_materials())}); "
+                             f"this campaign's fin is {c.material}: give --device sim://{c.material}")
         if material != c.material:
             raise SetupError(f"campaign material is {c.material} but the device {device} simulates {material}; "
                              "fix campaign.material or the device URL")

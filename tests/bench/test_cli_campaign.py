@@ -66,3 +66,20 @@ def test_malformed_toml_gives_one_clear_line(tmp_path: Path) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     r = finbench("campaign", "check", "nope.toml", cwd=tmp_path)
     assert r.returncode != 0 and "nope.toml" in r.stderr
+
+
+def test_a_sim_url_without_a_known_material_says_so_and_writes_nothing(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from bench.cli import main
+    from tests.cli_refusal import one_error
+
+    assert finbench("campaign", "init", "c.toml", cwd=tmp_path).returncode == 0
+    campaign = str(tmp_path / "c.toml")
+    for url, material in (("sim://", ""), ("sim://nofin", "nofin")):  # was "... the device sim:// simulates ; ..."
+        says = (f"Error: unknown material '{material}' in {url} (valid: pdms-1-10, pdms-1-20, rigid); this "
+                "campaign's fin is pdms-1-10: give --device sim://pdms-1-10")
+        assert one_error(CliRunner().invoke(main, ["campaign", "check", campaign, "--device", url])) == says
+        out = tmp_path / "d"
+        res = CliRunner().invoke(main, ["run", campaign, "--out", str(out), "--device", url, "--yes"])
+        assert one_error(res) == says and not out.exists()
