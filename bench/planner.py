@@ -274,7 +274,7 @@ def status_lines(state: jn.JournalState, directory: Path) -> list[str]:
     if "loo_rmse_thrust_n" in est:
         lines.append(f"estimated model error (GP leave-one-out RMSE on {est.get('measured')} gaits): thrust "
                      f"{est['loo_rmse_thrust_n']:.4f} N, power {est['loo_rmse_power_w']:.4f} W; GP predictive sd "
-                     f"over the attainable candidates: {est['gp_sd_thrust_n']:.4f} N, {est['gp_sd_power_w']:.4f} W")
+                     f"over the attainable gait space: {est['gp_sd_thrust_n']:.4f} N, {est['gp_sd_power_w']:.4f} W")
     stops = plan_records(state, "stop")
     if stops:
         lines.append(f"stopped by {stops[-1]['rule']}: {stops[-1]['detail']}")

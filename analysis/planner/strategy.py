@@ -59,7 +59,7 @@ def integration_points(g: np.ndarray, d: np.ndarray, n: int, seed: int) -> tuple
 
 class Surrogate:
     """What both planners share: the candidates normalised to [0, 1], the measurements, the GP fits and the
-    error estimate (leave-one-out RMSE, and the GP's own mean predictive sd over the attainable candidates)."""
+    error estimate (leave-one-out RMSE, and the GP's own mean predictive sd over the integration set)."""
 
     phase = "random"
 
