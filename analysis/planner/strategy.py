@@ -1,7 +1,8 @@
 """The adaptive and random planners of bench.planner: a space-filling seed design, then the gait that most reduces
 the Gaussian-process surrogates' integrated posterior variance (thrust and power, standardised) over the attainable
 gait space (a seeded uniform sample of Eq. 1's region in the candidates' box: the continuous space the inverse search
-works in, not only the table's points); stopping on the gait budget, the estimated tank hours, or the estimated model error.
+works in, not only the table's points); stopping on the gait budget, the estimated tank hours, or the estimated
+model error.
 
 Every choice is a deterministic function of the campaign (seed, candidates), the measurements in order and the
 hyperparameters journaled with the previous decision (bench.planner: resume re-derives the same sequence).
@@ -17,10 +18,10 @@ import numpy as np
 
 from analysis.planner.gp import GP
 from analysis.planner.measure import measure
-from domain.attainable import attainable
 from bench.campaign import Campaign, GaitStep
 from bench.estimate import estimate
 from bench.planner import Decision, Stop, budget_gaits
+from domain.attainable import attainable
 
 OUTPUTS = ("thrust_n", "power_w")
 Z90 = 1.6448536269514722  #: the 90 % two-sided normal quantile
