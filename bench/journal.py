@@ -128,7 +128,7 @@ def read(directory: str | Path) -> JournalState:
         try:
             record = json.loads(line)
         except ValueError:
-            if number >= len(lines) - 1 and not raw.endswith(b"\n"):
+            if number == len(lines) and not raw.endswith(b"\n"):  # only the unterminated last piece
                 torn += 1  # the process died while writing the last line
                 continue
             raise JournalError(f"{path}:{number}: corrupt journal line (not JSON); restore the file from a backup "

@@ -50,6 +50,17 @@ def test_torn_last_line_is_ignored_then_cut_before_the_next_append(tmp_path: Pat
     assert jn.read(tmp_path).gaits["g0001"].state == "done"
 
 
+def test_a_corrupt_whole_line_before_a_torn_one_is_still_an_error(tmp_path: Path) -> None:
+    _new(tmp_path).close()  # the line before the torn tail ends in a newline: it was written whole, so not torn
+    path = tmp_path / jn.JOURNAL_NAME
+    lines = path.read_text().splitlines()
+    with open(path, "a") as fh:
+        fh.write('{"garbage\n{"type": "gait", "sta')
+    n = len(lines) + 1  # was ignored as torn: `finbench status` said "all gaits done" while resume refused
+    with pytest.raises(jn.JournalError, match=rf"journal.jsonl:{n}: corrupt journal line"):
+        jn.read(tmp_path)
+
+
 def test_corrupt_middle_line_is_an_error_naming_the_line(tmp_path: Path) -> None:
     _new(tmp_path).close()
     path = tmp_path / jn.JOURNAL_NAME
