@@ -96,6 +96,9 @@ class LazyGroup(click.Group):
 
 def _logging(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
     """-v / --log-file: configure bench.logs once both are known (the last of the two callbacks does it)."""
+    if param.name == "log_file" and value is not None and not logs.appendable_log(value):
+        raise click.BadParameter(f"{value} exists and is not a log finbench wrote; give another --log-file or delete "
+                                 "it first (nothing was written)")
     ctx.meta[param.name or ""] = value
     if "verbose" in ctx.meta and "log_file" in ctx.meta:
         logs.configure(ctx.meta["verbose"], ctx.meta["log_file"])

@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import logging.handlers
 import os
+import re
 import sys
 from pathlib import Path
 from typing import IO, Any
@@ -92,6 +93,22 @@ def configure(verbose: int = 0, log_file: Path | None = None, stream: IO[str] | 
         handler = file_handler(log_file, logging.DEBUG)
         handler.finbench_cli = True  # type: ignore[attr-defined]
         log.addHandler(handler)
+
+
+_RECORD = re.compile(rb"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3} (DEBUG|INFO|WARNING|ERROR|CRITICAL) ")
+
+
+def appendable_log(path: Path) -> bool:
+    """Whether --log-file may append to `path`: missing, empty, or a log finbench wrote (its first line a record in
+    FORMAT); never another file (a campaign TOML given by mistake would get log lines mixed into it)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(200)
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return True  # unreadable: the handler's own error says why
+    return not head or _RECORD.match(head) is not None
 
 
 def file_handler(path: Path, level: int = logging.INFO) -> logging.FileHandler:

@@ -201,6 +201,21 @@ def test_verbose_and_log_file(tmp_path: Path) -> None:
     assert bad.stderr.startswith("Error: nope.toml") and "\x1b[" not in bad.stderr
 
 
+def test_log_file_refuses_a_file_that_is_not_a_finbench_log(tmp_path: Path) -> None:
+    campaign = tmp_path / "c.toml"  # `--log-file c.toml run c.toml` appended log lines to the campaign file itself
+    campaign.write_text(SMALL)
+    r = finbench("--log-file", "c.toml", "campaign", "check", "nope.toml", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert [ln for ln in r.stderr.splitlines() if ln.startswith("Error:")] == [
+        "Error: Invalid value for '--log-file': c.toml exists and is not a log finbench wrote; give another "
+        "--log-file or delete it first (nothing was written)"]
+    assert campaign.read_text() == SMALL
+    log = tmp_path / "x.log"  # a log finbench wrote is still appended to
+    for _ in range(2):
+        assert finbench("--log-file", str(log), "campaign", "check", "nope.toml", cwd=tmp_path).returncode == 1
+    assert log.read_text().count("cannot read the campaign file") == 2
+
+
 def test_status_lists_the_first_gaits_not_done_not_all_of_them(tmp_path: Path) -> None:
     from bench import journal as jn
 
