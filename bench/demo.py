@@ -106,8 +106,10 @@ def run_steps(steps: list[Step]) -> None:
 @click.command()
 @click.option("--out", "out_root", default="demo-out", show_default=True, type=click.Path(path_type=Path),
               help="Parent folder; each demo writes a new time-stamped folder inside it.")
-@click.option("--seed", default=1, show_default=True, help="Seed of the simulated bench and of training.")
-@click.option("--cycles", default=100, show_default=True, help="Flap cycles of the closed-loop mission.")
+@click.option("--seed", type=click.IntRange(min=0, max=2**63 - 1), default=1, show_default=True,
+              help="Seed of the simulated bench and of training.")
+@click.option("--cycles", type=click.IntRange(min=1), default=100, show_default=True,
+              help="Flap cycles of the closed-loop mission.")
 def demo(out_root: Path, seed: int, cycles: int) -> None:
     """Run the whole chain on the simulated bench: campaigns, extraction, models, closed loop, report."""
     out = out_root / time.strftime("%Y%m%d-%H%M%S")

@@ -216,6 +216,26 @@ def test_log_file_refuses_a_file_that_is_not_a_finbench_log(tmp_path: Path) -> N
     assert log.read_text().count("cannot read the campaign file") == 2
 
 
+@pytest.mark.parametrize(("args", "says"), [
+    (["--cycles", "0"], "Error: Invalid value for '--cycles': 0 is not in the range x>=1."),
+    (["--seed", "-1"], "Error: Invalid value for '--seed': -1 is not in the range 0<=x<=9223372036854775807.")])
+def test_demo_refuses_bad_numbers_before_it_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str],
+                                                   says: str) -> None:
+    from click.testing import CliRunner
+
+    from bench import demo
+    from bench.cli import main
+    from tests.cli_refusal import one_error
+
+    def started(*_: object) -> None:  # --cycles 0 ran the campaigns for minutes, then failed at the closed loop
+        raise AssertionError("the demo started")
+
+    monkeypatch.setattr(demo, "write_campaigns", started)
+    out = tmp_path / "demo-out"
+    assert one_error(CliRunner().invoke(main, ["demo", "--out", str(out), *args])) == says
+    assert not out.exists()
+
+
 def test_status_lists_the_first_gaits_not_done_not_all_of_them(tmp_path: Path) -> None:
     from bench import journal as jn
 
