@@ -11,6 +11,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from analysis.cli_models import THREADS
 from analysis.inverse.losses import DEFAULT_STEPS, StepSizes, Weights
 from analysis.inverse.search import ALGORITHMS
 
@@ -121,7 +122,7 @@ common = [
     click.option("--max-spread", type=float, default=None, help="exclude gaits whose thrust sigma exceeds this (N)"),
     click.option("--max-power", type=float, default=None,
                  help="power ceiling (W) judged on the 90 % upper bound: no gait predicted to exceed it is chosen"),
-    click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
+    click.option("--threads", type=THREADS, default=1, show_default=True,
                  help="torch intra-op threads per decision (numpy's BLAS always gets one)"),
 ]
 

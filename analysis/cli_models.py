@@ -11,6 +11,10 @@ from analysis.models.families import UnknownFamilyError, family_names, get_famil
 from domain.tables import GRID_POINTS, PAPER_GRID_COUNT
 
 DIRECTIONS = {"forward": (0,), "backward": (1,), "both": (0, 1)}
+#: --threads at most (train, evaluate, interpolate, inverse, closed-loop): torch's set_num_threads segfaulted at 1e8
+#: (interpolate exit 139) and a number past a C long was 'Overflow when unpacking long'; 256 ran fine on 2 cores
+MAX_THREADS = 256
+THREADS = click.IntRange(min=1, max=MAX_THREADS)
 
 
 def _fail(exc: Exception) -> click.ClickException:
@@ -53,7 +57,7 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
 @click.option("--max-epochs", type=click.IntRange(min=1), default=None, help="Cap on epochs (default: per family).")
 @click.option("--patience", type=click.IntRange(min=0), default=150, show_default=True,
               help="Early-stopping patience in epochs.")
-@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--threads", type=THREADS, default=1, show_default=True, help="torch intra-op threads.")
 @click.option("--device", default="auto", show_default=True, type=click.Choice(["auto", "cpu", "cuda"]),
               help="auto: a CUDA GPU when present, else CPU.")
 @click.option("--holdout/--no-holdout", default=True, show_default=True,
@@ -201,7 +205,7 @@ def _check_models_out(models_dir: Path) -> None:
 @click.option("--family", "-f", multiple=True, callback=_family,
               help=f"Only these families or model names (default: all found): {', '.join(family_names())}, "
                    f"FAMILY-ensN.")
-@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--threads", type=THREADS, default=1, show_default=True, help="torch intra-op threads.")
 @click.option("--force", is_flag=True, help="Replace an evaluation already in the output directory.")
 def evaluate(models_dir: Path, dataset: Path, out_dir: Path | None, family: tuple[str, ...], threads: int,
              force: bool) -> None:
@@ -283,7 +287,7 @@ def _check_evaluation_out(out_dir: Path, force: bool) -> None:
               help=f"Which family predicts the grid: {', '.join(family_names())}.")
 @click.option("--material", "-m", multiple=True, help="Only these materials (default: all with that family).")
 @click.option("--direction", default="forward", show_default=True, type=click.Choice(list(DIRECTIONS)))
-@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch intra-op threads.")
+@click.option("--threads", type=THREADS, default=1, show_default=True, help="torch intra-op threads.")
 @click.option("--force", is_flag=True, help="Replace an existing GRID.parquet.")
 def interpolate(models_dir: Path, out: Path, family: str, material: tuple[str, ...], direction: str,
                 threads: int, force: bool) -> None:

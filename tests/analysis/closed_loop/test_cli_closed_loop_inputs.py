@@ -45,7 +45,7 @@ def test_a_negative_seed_is_refused(tmp_path: Path) -> None:
 
 def test_zero_threads_are_refused(tmp_path: Path) -> None:
     line = _one_error(_fly(tmp_path / "run", "--threads", "0"))
-    assert "'--threads': 0 is not in the range x>=1" in line and not (tmp_path / "run").exists()
+    assert "'--threads': 0 is not in the range 1<=x<=256" in line and not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize("limit", [["--risk", "1"], ["--max-spread", "0.01"]])

@@ -85,9 +85,10 @@ def test_the_edges_of_the_gait_box_are_a_current_gait() -> None:
         assert _inverse("analytic", "--target", "0.5", current=current).exit_code == 0
 
 
-def test_zero_threads_are_refused() -> None:
-    res = _inverse("analytic", "--target", "0.5", "--threads", "0")
-    assert res.exit_code == 2 and "'--threads': 0 is not in the range x>=1" in res.output
+@pytest.mark.parametrize("threads", ["0", "257", "99999999999"])  # 99999999999 was 'Overflow when unpacking long'
+def test_threads_outside_1_to_256_are_refused(threads: str) -> None:
+    res = _inverse("analytic", "--target", "0.5", "--threads", threads)
+    assert _one_error(res) == f"Error: Invalid value for '--threads': {threads} is not in the range 1<=x<=256."
 
 
 @pytest.mark.parametrize("steps", ["nan,10,10,22.5", "0.25,inf,10,22.5", "0.25,10,10,-inf", "a,10,10,22.5"])

@@ -97,8 +97,18 @@ def test_train_refuses_a_seed_out_of_range(tmp_path, seed):
 
 def test_evaluate_refuses_zero_threads(small, tmp_path):
     res = run("evaluate", small["models"], small["ds"], "-o", tmp_path / "e", "--threads", "0")
-    assert res.exit_code == 2 and "is not in the range x>=1" in res.output and "set_num_threads" not in res.output
+    assert res.exit_code == 2 and "is not in the range 1<=x<=256" in res.output and "set_num_threads" not in res.output
     assert not (tmp_path / "e").exists()
+
+
+@pytest.mark.parametrize("command", ["train", "evaluate", "interpolate"])
+def test_more_than_256_threads_are_refused(small, tmp_path, command):
+    out = tmp_path / ("g.parquet" if command == "interpolate" else "o")  # interpolate --threads 1e8: segfault
+    args = {"train": [small["ds"], "-f", "linear", "-o", out], "evaluate": [small["models"], small["ds"], "-o", out],
+            "interpolate": [small["models"], "-f", "linear", "-o", out]}[command]
+    line = one_line_refusal(run(command, *args, "--threads", "257"))
+    assert line == "Error: Invalid value for '--threads': 257 is not in the range 1<=x<=256."
+    assert not out.exists()
 
 
 def test_train_refuses_too_few_gaits_for_a_split(tmp_path):
