@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,7 +130,18 @@ def load(path: str | Path) -> Calibration:
     missing = sorted(set(FIELDS) - set(channels))
     if missing:
         raise CalibrationError(f"{path}: channels missing: {', '.join(missing)}; run `finbench calibrate` again")
+    bad = sorted(name for name, c in channels.items() if not _usable(c))  # a string gain was a traceback in run
+    if bad:
+        raise CalibrationError(f"{path}: channel(s) {', '.join(bad)} without a finite non-zero gain and a finite "
+                               "offset; run `finbench calibrate` again")
     return Calibration(channels, str(path), created, doc.get("device_id", ""), doc.get("notes", {}))
+
+
+def _usable(c: ChannelCal) -> bool:
+    """A channel's gain and offset are numbers (not bool), finite, and the gain is not 0 (every value would be 0)."""
+    numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                  for x in (c.gain, c.offset))
+    return numbers and c.gain != 0
 
 
 def check_age(cal: Calibration, now: dt.datetime, max_age_days: float, on_stale: str) -> str | None:

@@ -48,6 +48,20 @@ def test_save_load_round_trip_and_age(tmp_path: Path) -> None:
         cal.save(made, tmp_path, NOW)
 
 
+@pytest.mark.parametrize("gain", ["big", float("nan"), float("inf"), 0, True, None])
+def test_a_channel_without_a_usable_gain_is_refused_by_name(tmp_path: Path, gain: object) -> None:
+    import json
+
+    path = cal.save(cal.Calibration(cal.nominal().channels, "", NOW.isoformat(), "dev-1"), tmp_path, NOW)
+    # "big" was a traceback in `finbench run`, nan a campaign of nan N
+    doc = json.loads(path.read_text())
+    doc["channels"]["load_x"]["gain"] = gain
+    path.write_text(json.dumps(doc))
+    with pytest.raises(cal.CalibrationError, match=r"channel\(s\) load_x without a finite non-zero gain and a finite "
+                                                   r"offset; run `finbench calibrate` again"):
+        cal.load(path)
+
+
 def test_bad_files_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(cal.CalibrationError, match="no such calibration file"):
         cal.load(tmp_path / "nope.json")
