@@ -101,6 +101,12 @@ def check_material(c: cp.Campaign, device: DeviceUrl) -> None:
         if material != c.material:
             raise SetupError(f"campaign material is {c.material} but the device {device} simulates {material}; "
                              "fix campaign.material or the device URL")
+        block_ms = 1000 * c.block_samples / c.sample_rate_hz  # in lockstep the host heartbeats once per block
+        if block_ms >= c.watchdog_ms:  # (bench.device; a real port's wall-clock keep-alive feeds a board's watchdog)
+            raise SetupError(f"sampling.block_samples = {c.block_samples} at sampling.sample_rate_hz = "
+                             f"{c.sample_rate_hz} is one block every {block_ms:g} ms, not shorter than "
+                             f"sampling.watchdog_ms = {c.watchdog_ms}: {device} would stop with WATCHDOG_TRIP "
+                             "(one heartbeat per block); lower block_samples, or raise sample_rate_hz or watchdog_ms")
     elif device.scheme == "replay":
         from bench.transport.replay import recorded_material
 

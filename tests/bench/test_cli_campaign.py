@@ -83,3 +83,22 @@ def test_a_sim_url_without_a_known_material_says_so_and_writes_nothing(tmp_path:
         out = tmp_path / "d"
         res = CliRunner().invoke(main, ["run", campaign, "--out", str(out), "--device", url, "--yes"])
         assert one_error(res) == says and not out.exists()
+
+
+def test_a_block_as_long_as_the_watchdog_is_refused_against_the_simulator(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from bench.cli import main
+    from tests.cli_refusal import one_error
+
+    assert finbench("campaign", "init", "c.toml", cwd=tmp_path).returncode == 0
+    text = (tmp_path / "c.toml").read_text()
+    slow = tmp_path / "slow.toml"  # 20 samples at 10 Hz, both in range: run stopped at cycle 0 with WATCHDOG_TRIP
+    slow.write_text(text.replace("sample_rate_hz = 1000", "sample_rate_hz = 10"))
+    says = ("Error: sampling.block_samples = 20 at sampling.sample_rate_hz = 10 is one block every 2000 ms, not "
+            "shorter than sampling.watchdog_ms = 1000: sim://pdms-1-10 would stop with WATCHDOG_TRIP (one heartbeat "
+            "per block); lower block_samples, or raise sample_rate_hz or watchdog_ms")
+    assert one_error(CliRunner().invoke(main, ["campaign", "check", str(slow), "--device", "sim://pdms-1-10"])) == says
+    out = tmp_path / "d"
+    res = CliRunner().invoke(main, ["run", str(slow), "--out", str(out), "--device", "sim://pdms-1-10", "--yes"])
+    assert one_error(res) == says and not out.exists()
