@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -29,6 +30,13 @@ def _checked(names: tuple[str, ...]) -> tuple[str, ...]:
     except UnknownFamilyError as exc:
         raise click.BadParameter(str(exc)) from None
     return names
+
+
+def _finite(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
+    """FloatRange lets nan through (every comparison with it is false); a nan share was numpy's traceback."""
+    if value is not None and not math.isfinite(value):
+        raise click.BadParameter(f"{value} is not a number; give a share in 0.01..0.9")
+    return value
 
 
 def _family_list(ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, ...]:
@@ -72,7 +80,7 @@ def _family(ctx: click.Context, param: click.Parameter, value: str | tuple[str, 
                    "evaluates them (falls back to planes without a holdout); planes = leave-one-plane-out folds of "
                    "the training gaits (one more fit per fold); random = a random calibration split kept out of "
                    "training; none = no intervals.")
-@click.option("--calibration-fraction", type=click.FloatRange(0.01, 0.9), default=None,
+@click.option("--calibration-fraction", type=click.FloatRange(0.01, 0.9), default=None, callback=_finite,
               help="The calibration share: of the holdout's gaits with --calibration holdout (default 0.5), of the "
                    "non-holdout gaits with --calibration random (default 0.15, at most 0.5).")
 @click.option("--force", is_flag=True, help="Replace models already in MODELS.")

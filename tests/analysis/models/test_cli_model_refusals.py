@@ -95,6 +95,15 @@ def test_train_refuses_a_seed_out_of_range(tmp_path, seed):
     assert not out.exists()
 
 
+def test_train_refuses_a_nan_calibration_fraction(tmp_path):
+    ds = small_dataset(tmp_path / "ds", 60)  # FloatRange let nan through: 'cannot convert float NaN to integer'
+    out = tmp_path / "m"
+    line = one_line_refusal(run("train", ds, "-f", "linear", "-o", out, "-q", "--calibration", "random",
+                                "--calibration-fraction", "nan"))
+    assert line == "Error: Invalid value for '--calibration-fraction': nan is not a number; give a share in 0.01..0.9"
+    assert not out.exists()
+
+
 def test_evaluate_refuses_zero_threads(small, tmp_path):
     res = run("evaluate", small["models"], small["ds"], "-o", tmp_path / "e", "--threads", "0")
     assert res.exit_code == 2 and "is not in the range 1<=x<=256" in res.output and "set_num_threads" not in res.output
