@@ -329,6 +329,12 @@ def _check_grid_out(out: Path, force: bool) -> None:
     if out.suffix != ".parquet":
         raise click.ClickException(f"{out}: the grid is written as Parquet; name the output GRID.parquet (e.g. "
                                    f"-o {out.with_suffix('.parquet')})")
+    from bench.outputs import data_directory
+
+    inside = data_directory(out)  # a grid.parquet in a dataset would be read as one of its tables; a campaign's own
+    if inside is not None:  # files are its journal's, recordings and log (merge, can-export, view refuse it too)
+        raise click.ClickException(f"{out} is inside the {inside[0]} directory {inside[1]}: -o writes nothing there "
+                                   "(nothing was written); give a path outside it")
     if out.exists() and not force:
         raise click.ClickException(f"{out}: already exists; choose another -o, or pass --force to replace it")
     parent = out.parent

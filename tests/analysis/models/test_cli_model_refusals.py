@@ -64,6 +64,18 @@ def test_interpolate_refuses_an_existing_output_and_a_non_parquet_name(small, tm
     assert len(pd.read_parquet(grid)) > 0
 
 
+def test_interpolate_refuses_an_output_inside_a_dataset_or_campaign(small, tmp_path):
+    campaign = tmp_path / "campaign"  # the grid was written into them, exit 0
+    campaign.mkdir()
+    (campaign / "journal.jsonl").write_text("{}\n")
+    for where, kind in ((small["ds"], "dataset"), (campaign, "campaign")):
+        out = where / "grid.parquet"
+        line = one_line_refusal(run("interpolate", small["models"], "-f", "linear", "-o", out))
+        assert line == (f"Error: {out} is inside the {kind} directory {where}: -o writes nothing there (nothing was "
+                        "written); give a path outside it")
+        assert not out.exists()
+
+
 def test_interpolate_refuses_a_direction_the_models_never_saw(small, tmp_path):
     for direction in ("backward", "both"):
         out = tmp_path / f"{direction}.parquet"
