@@ -24,7 +24,8 @@ import pandas as pd
 
 from analysis.extract import GaitRows, Settings, _means, extract_gait, retain_freed_memory
 from analysis.quality import FLAG_NAMES
-from bench.integrity import check_recording
+from bench import journal as jn
+from bench.integrity import check_recording, missing_recordings
 from domain.checksum import IntegrityError, sha256_of, verify_file
 from domain.gait import GAIT_COLUMNS
 from domain.recording.merge import is_merged, read_merged
@@ -69,10 +70,27 @@ def find_recordings(directories: Iterable[str | Path]) -> list[Path]:
             if merged and len(merged) < len(found):  # `finbench merge -o` into the folder: every gait twice
                 raise DatasetError(f"{merged[0]} is a merged campaign file beside gait recordings in {d}: extracting "
                                    "both counts each gait twice; move it out of the folder, or extract it alone")
+            _refuse_missing(d)
             out += found
         else:
             raise DatasetError(f"{d}: no such campaign directory or recording")
     return out
+
+
+def _refuse_missing(directory: Path) -> None:
+    """A campaign directory whose journal lists a gait done without its recording is refused (extracting the rest
+    would quietly leave that gait out of the dataset), as `finbench status` and `merge` refuse it."""
+    if not (directory / jn.JOURNAL_NAME).is_file():
+        return  # a folder of recordings, not a campaign directory
+    try:
+        missing = missing_recordings(directory)
+    except jn.JournalError:
+        return  # an unreadable journal: each recording is then skipped naming it (check_recording)
+    if missing:
+        more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+        raise DatasetError(f"{missing[0]}{more}: {len(missing)} recording(s) journaled done are missing from "
+                           f"{directory}; restore them from a backup of the campaign directory "
+                           f"(`finbench status {directory}` lists them)")
 
 
 def _refuse_repeated(directories: list[str | Path]) -> None:

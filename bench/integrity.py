@@ -48,9 +48,8 @@ def check_recording(path: str | Path) -> None:
         raise RecordingError(f"{path}: {problem} against the campaign journal; {FIX}")
 
 
-def campaign_problems(directory: str | Path) -> list[str]:
-    """One line per done gait whose file is missing or differs from the journal's sha256; [] when intact."""
-    directory = Path(directory)
+def _done_problems(directory: Path) -> list[tuple[Path, str, str]]:
+    """(path, problem, gait_id) per done gait whose file is missing or differs from the journal's sha256."""
     state = jn.read(directory)
     problems = []
     for entry in sorted(state.gaits.values(), key=lambda e: e.index):
@@ -59,5 +58,17 @@ def campaign_problems(directory: str | Path) -> list[str]:
         path = directory / (entry.file or f"{entry.gait_id}.mcap")
         problem = changed(path, entry.sha256)
         if problem is not None:
-            problems.append(f"{path}: {problem} against the campaign journal ({entry.gait_id} is journaled done)")
+            problems.append((path, problem, entry.gait_id))
     return problems
+
+
+def campaign_problems(directory: str | Path) -> list[str]:
+    """One line per done gait whose file is missing or differs from the journal's sha256; [] when intact."""
+    return [f"{path}: {problem} against the campaign journal ({gait_id} is journaled done)"
+            for path, problem, gait_id in _done_problems(Path(directory))]
+
+
+def missing_recordings(directory: str | Path) -> list[Path]:
+    """The recordings of done gaits that are missing from DIR (journaled done, no file); [] when none. Gaits not done
+    (failed, skipped, pending) have no file to miss. A journal that cannot be read is a JournalError."""
+    return [path for path, problem, _ in _done_problems(Path(directory)) if problem == "missing"]

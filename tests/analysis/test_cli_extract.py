@@ -105,3 +105,30 @@ def test_extract_refuses_negative_workers(tmp_path):
     res = CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--workers", "-3"])
     assert one_error(res) == "Error: Invalid value for '--workers': -3 is not in the range x>=0."
     assert not out.exists()
+
+
+def test_extract_refuses_a_campaign_with_a_done_recording_missing(tmp_path):
+    """A gait journaled done whose .mcap is gone is refused in one line (first file, count, fix), nothing written;
+    failed and skipped gaits (no file) extract as before."""
+    from bench import journal as jn
+
+    d = tmp_path / "camp"
+    d.mkdir()
+    entries = []
+    for i, stroke in enumerate((20.0, 30.0, 40.0)):
+        gid = f"g{i:04d}_f1.500_s{stroke:.0f}_p20_o22.5_fwd"
+        path = write_gait(d, gait_id=gid, stroke=stroke, cycles=8, seed=i)
+        entries.append(jn.GaitEntry(i, gid, "done", path.name, sha256_of(path)))
+    entries.append(jn.GaitEntry(3, "g0003_f1.500_s50_p20_o22.5_fwd", "failed", reason="watchdog"))
+    entries.append(jn.GaitEntry(4, "g0004_f1.500_s60_p20_o22.5_fwd", "skipped", reason="unattainable"))
+    jn.Journal.create(d, {"campaign_id": "c", "material": "pdms-1-10", "device": "sim://pdms-1-10"}, entries)
+    ok = CliRunner().invoke(main, ["extract", str(d), "-o", str(tmp_path / "ds0"), "--workers", "1"])
+    assert ok.exit_code == 0 and "3 gaits" in ok.output, ok.output  # failed/skipped gaits: nothing to miss
+    files = sorted(d.glob("g*.mcap"))
+    files[0].unlink()
+    files[2].unlink()
+    out = tmp_path / "ds"
+    line = one_error(CliRunner().invoke(main, ["extract", str(d), "-o", str(out), "--workers", "1"]))
+    assert f"{files[0]} and 1 more" in line and "2 recording(s) journaled done are missing" in line, line
+    assert "restore them from a backup" in line, line
+    assert not out.exists()
