@@ -54,10 +54,15 @@ _GAIT_NAMES = ("frequency", "stroke", "pitch", "offset")
 _GAIT_UNITS = ("Hz", "deg", "deg", "deg")
 
 
+#: the largest thrust request (N) accepted: far beyond what any fin of the bench gives (about 1 N), so a larger
+#: one is a typo (1e308, a value in mN) and not a request the search could meet
+MAX_TARGET_N = 100.0
+
+
 def _finite_target(target: float) -> float:
-    if not math.isfinite(target):
-        raise click.BadParameter(f"the thrust request must be a finite number of N, got {target}",
-                                 param_hint="--target")
+    if not math.isfinite(target) or abs(target) > MAX_TARGET_N:
+        raise click.BadParameter(f"the thrust request must be a finite number of N with |target| <= "
+                                 f"{MAX_TARGET_N:g} N (a fin gives about 1 N), got {target:g}", param_hint="--target")
     return target
 
 

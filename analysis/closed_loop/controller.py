@@ -8,6 +8,10 @@ import numpy as np
 
 from analysis.closed_loop.vehicle import VehicleParams, VehicleState
 
+#: the largest speed (m/s) a speed mission may ask: far beyond what a fin's thrust holds (a few tenths of a m/s), so
+#: a larger one is a typo (1e308, a value in mm/s) that would only saturate every thrust request
+MAX_MISSION_SPEED_M_S = 10.0
+
 
 @dataclass(frozen=True)
 class Mission:
@@ -24,6 +28,9 @@ class Mission:
             raise ValueError("a mission needs as many times as values, at least one")
         if not all(np.isfinite(v) for v in (*self.times_s, *self.values)):
             raise ValueError(f"mission times and values must be finite numbers, got {self.times_s}, {self.values}")
+        if self.kind == "speed" and any(abs(v) > MAX_MISSION_SPEED_M_S for v in self.values):
+            raise ValueError(f"a speed mission must keep |speed| <= {MAX_MISSION_SPEED_M_S:g} m/s (a fin's thrust "
+                             f"holds a few tenths of a m/s), got {max(self.values, key=abs):g}")
         if any(b <= a for a, b in zip(self.times_s, self.times_s[1:], strict=False)):
             raise ValueError(f"mission times must increase, got {self.times_s}")
 

@@ -38,6 +38,17 @@ def test_a_non_finite_mission_is_refused(tmp_path: Path, mission: str) -> None:
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize("mission", ["speed:1e308", "speed:-11", "position:0:0,10:1e308"])
+def test_a_mission_speed_far_beyond_any_fin_is_refused(tmp_path: Path, mission: str) -> None:
+    res = _fly(tmp_path / "run", "--mission", mission, "--cycles", "3")
+    if mission.startswith("position"):  # a far position is flown at the position loop's speed limit
+        assert res.exit_code == 0, res.output
+        return
+    line = _one_error(res)  # speed:1e308 exited 0 with every request saturated
+    assert "|speed| <= 10 m/s" in line and f"{float(mission.split(':')[1]):g}" in line, line
+    assert not (tmp_path / "run").exists()
+
+
 def test_a_negative_seed_is_refused(tmp_path: Path) -> None:
     line = _one_error(_fly(tmp_path / "run", "--seed", "-1", "--cycles", "3"))  # was numpy's traceback
     assert line == "Error: Invalid value for '--seed': -1 is not in the range x>=0." and not (tmp_path / "run").exists()

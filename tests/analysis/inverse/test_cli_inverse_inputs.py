@@ -66,6 +66,13 @@ def test_a_non_finite_target_is_refused(target: str) -> None:
     assert "--target" in line and "finite" in line and "domain" not in line
 
 
+@pytest.mark.parametrize("target", ["1e308", "-1e308", "100.5"])
+def test_a_target_far_beyond_any_fin_is_refused(target: str) -> None:
+    line = _one_error(_inverse("analytic", "--target", target))  # 1e308 exited 0 with an absurd thrust loss
+    assert "--target" in line and "|target| <= 100 N" in line and f"{float(target):g}" in line, line
+    assert _inverse("analytic", "--target", "-100").exit_code == 0  # the bound itself is a request
+
+
 @pytest.mark.parametrize("current", ["nan,30,25,0", "1.5,nan,25,0", "1.5,30,inf,0", "1.5,30,25,-inf"])
 def test_a_non_finite_current_gait_is_refused(current: str) -> None:
     line = _one_error(_inverse("analytic", "--target", "0.5", current=current))
