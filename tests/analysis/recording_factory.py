@@ -77,3 +77,21 @@ def write_gait(
     for k in range(1, cycles_run + 1):
         rec.truth(m.SimTruth(k, thrust, 0.0, 0.0, 4.98 * (power_current + 0.1), stroke, pitch), 0)
     return rec.finish().path
+
+
+def write_campaign(tmp: Path, extra: tuple = ()) -> Path:
+    """tmp/camp: three real recordings journaled done (the journal a run writes: header, gait entries with sha256),
+    then the bench.journal.GaitEntry rows of `extra` (failed or skipped gaits, say)."""
+    from bench import journal as jn
+    from domain.checksum import sha256_of
+
+    d = tmp / "camp"
+    d.mkdir()
+    entries = []
+    for i, stroke in enumerate((20.0, 30.0, 40.0)):
+        gid = f"g{i:04d}_f1.500_s{stroke:.0f}_p20_o22.5_fwd"
+        path = write_gait(d, gait_id=gid, stroke=stroke, cycles=8, seed=i)
+        entries.append(jn.GaitEntry(i, gid, "done", path.name, sha256_of(path)))
+    jn.Journal.create(d, {"campaign_id": "c", "material": "pdms-1-10", "device": "sim://pdms-1-10"},
+                      entries + list(extra))
+    return d

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 from analysis.dataset import read_meta, read_table
 from bench.cli import main
 from domain.checksum import sha256_of
-from tests.analysis.recording_factory import write_gait
+from tests.analysis.recording_factory import write_campaign, write_gait
 from tests.cli_refusal import one_error
 
 
@@ -112,16 +112,9 @@ def test_extract_refuses_a_campaign_with_a_done_recording_missing(tmp_path):
     failed and skipped gaits (no file) extract as before."""
     from bench import journal as jn
 
-    d = tmp_path / "camp"
-    d.mkdir()
-    entries = []
-    for i, stroke in enumerate((20.0, 30.0, 40.0)):
-        gid = f"g{i:04d}_f1.500_s{stroke:.0f}_p20_o22.5_fwd"
-        path = write_gait(d, gait_id=gid, stroke=stroke, cycles=8, seed=i)
-        entries.append(jn.GaitEntry(i, gid, "done", path.name, sha256_of(path)))
-    entries.append(jn.GaitEntry(3, "g0003_f1.500_s50_p20_o22.5_fwd", "failed", reason="watchdog"))
-    entries.append(jn.GaitEntry(4, "g0004_f1.500_s60_p20_o22.5_fwd", "skipped", reason="unattainable"))
-    jn.Journal.create(d, {"campaign_id": "c", "material": "pdms-1-10", "device": "sim://pdms-1-10"}, entries)
+    d = write_campaign(tmp_path, (jn.GaitEntry(3, "g0003_f1.500_s50_p20_o22.5_fwd", "failed", reason="watchdog"),
+                                  jn.GaitEntry(4, "g0004_f1.500_s60_p20_o22.5_fwd", "skipped",
+                                               reason="unattainable")))
     ok = CliRunner().invoke(main, ["extract", str(d), "-o", str(tmp_path / "ds0"), "--workers", "1"])
     assert ok.exit_code == 0 and "3 gaits" in ok.output, ok.output  # failed/skipped gaits: nothing to miss
     files = sorted(d.glob("g*.mcap"))

@@ -13,13 +13,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from bench import journal as jn
 from bench.cli import main
 from bench.integrity import campaign_problems, check_recording
 from bench.lock import LOCK_NAME, CampaignLock, LockError
 from domain.checksum import sha256_of
 from domain.recording.reader import RecordingError, read_recording
-from tests.analysis.recording_factory import write_gait
+from tests.analysis.recording_factory import write_campaign, write_gait
 from tests.cli_refusal import one_error
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,15 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _campaign_dir(tmp: Path) -> Path:
     """Three real recordings journaled done (the journal a run writes: header, gait entries with sha256)."""
-    d = tmp / "camp"
-    d.mkdir()
-    entries = []
-    for i, stroke in enumerate((20.0, 30.0, 40.0)):
-        gid = f"g{i:04d}_f1.500_s{stroke:.0f}_p20_o22.5_fwd"
-        path = write_gait(d, gait_id=gid, stroke=stroke, cycles=8, seed=i)
-        entries.append(jn.GaitEntry(i, gid, "done", path.name, sha256_of(path)))
-    jn.Journal.create(d, {"campaign_id": "c", "material": "pdms-1-10", "device": "sim://pdms-1-10"}, entries)
-    return d
+    return write_campaign(tmp)
 
 
 def _alter(path: Path) -> None:
